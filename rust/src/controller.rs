@@ -1,0 +1,547 @@
+//! The AFDSC step of spec section 2: dynamic surface control with a sliding-mode torque law whose
+//! reaching gain c3 is adapted per axis by a Sugeno fuzzy system. With the fuzzy systems off and a
+//! fixed c3 it is the paper's DSC baseline.
+//!
+//! ```
+//! use afdsc::controller::{Controller, ControllerConfig};
+//! let mut controller = Controller::new(ControllerConfig::default()).unwrap();
+//! let torque = controller
+//!     .step([0.05, -0.05, 0.05], [0.0, 0.0], [0.0, 0.0, 0.0], [0.0, 0.0, 0.0], None)
+//!     .unwrap();
+//! assert!(torque.iter().all(|t| t.abs() <= 10.0));
+//! ```
+
+use nalgebra::{Matrix2, Vector2, Vector3};
+
+use crate::error::{require_finite, require_non_negative, require_positive, ParameterError};
+use crate::fuzzy::{FuzzyGain, RulePreset};
+use crate::model::{wrap_angle, RobotModel};
+
+/// Default fuzzy universes: an error of 5 cm (or 0.05 rad) and an error rate of 0.5 m/s (rad/s) reach
+/// the outer sets. Chosen so that the initial offset of contract v1 (5 cm, 0.05 rad) sits at the edge.
+pub const DEFAULT_ERROR_RANGE: f64 = 0.05;
+pub const DEFAULT_RATE_RANGE: f64 = 0.5;
+
+/// The controller's estimate F̂(v) of the friction in the reduced dynamics (zero in the paper):
+/// `F̂ = viscous ⊙ v + coulomb ⊙ tanh(v / smoothing)`, per component [v, ω].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FrictionEstimate {
+    pub viscous: [f64; 2],
+    pub coulomb: [f64; 2],
+    pub smoothing: f64,
+}
+
+impl Default for FrictionEstimate {
+    fn default() -> Self {
+        Self { viscous: [0.0; 2], coulomb: [0.0; 2], smoothing: 0.01 }
+    }
+}
+
+impl FrictionEstimate {
+    fn force(&self, velocity: &Vector2<f64>) -> Vector2<f64> {
+        Vector2::from_fn(|i, _| {
+            self.viscous[i] * velocity[i] + self.coulomb[i] * (velocity[i] / self.smoothing).tanh()
+        })
+    }
+}
+
+/// Everything that defines a controller; validated by [`Controller::new`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct ControllerConfig {
+    /// The nominal model the controller believes.
+    pub robot: RobotModel,
+    /// Control period Ts, s.
+    pub ts: f64,
+    /// c1 = diag(c1x, c1y, c1θ) of the virtual control.
+    pub c1: [f64; 3],
+    /// λ of the sliding surface S = λ e1 + H e2.
+    pub lam: [f64; 3],
+    /// Switching gain c2 of the reaching law.
+    pub c2: [f64; 3],
+    /// Time constant T of the first-order filter on the virtual control, s.
+    pub filter_time: f64,
+    /// One Sugeno system per axis (x, y, θ), or `None` for fixed `c3` (DSC).
+    pub fuzzy: Option<[FuzzyGain; 3]>,
+    /// Fixed reaching gain, used when `fuzzy` is `None`.
+    pub c3: [f64; 3],
+    /// Each wheel torque is saturated to ±torque_limit, N·m.
+    pub torque_limit: f64,
+    /// φ of the boundary layer sat(S/φ); 0 is the paper's sgn(S).
+    pub boundary_layer: f64,
+    /// w_θ of the weighted left inverses H⁺_W, G⁺_W; 1 is the paper's plain inverse.
+    pub heading_weight: f64,
+    pub friction: FrictionEstimate,
+}
+
+impl ControllerConfig {
+    /// The paper's gains: c1 = λ = 10, c2 = 0.5, T = 5 ms, fuzzy `paper` table, w_θ = 1.
+    pub fn paper() -> Self {
+        let gain = FuzzyGain::from_preset(RulePreset::Paper, DEFAULT_ERROR_RANGE, DEFAULT_RATE_RANGE)
+            .expect("default universes are positive");
+        Self {
+            robot: RobotModel::default(),
+            ts: 0.001,
+            c1: [10.0; 3],
+            lam: [10.0; 3],
+            c2: [0.5; 3],
+            filter_time: 0.005,
+            fuzzy: Some([gain.clone(), gain.clone(), gain]),
+            c3: [30.0; 3],
+            torque_limit: 10.0,
+            boundary_layer: 0.0,
+            heading_weight: 1.0,
+            friction: FrictionEstimate::default(),
+        }
+    }
+
+    fn validate(&self) -> Result<(), ParameterError> {
+        require_positive("ts", self.ts)?;
+        for (name, gains) in [("c1", &self.c1), ("lam", &self.lam), ("c2", &self.c2), ("c3", &self.c3)] {
+            for (axis, &g) in ["x", "y", "theta"].iter().zip(gains.iter()) {
+                require_positive(&format!("{name}[{axis}]"), g)?;
+            }
+        }
+        require_positive("filter_time", self.filter_time)?;
+        require_positive("torque_limit", self.torque_limit)?;
+        require_non_negative("boundary_layer", self.boundary_layer)?;
+        require_positive("heading_weight", self.heading_weight)?;
+        for i in 0..2 {
+            require_non_negative("friction_viscous", self.friction.viscous[i])?;
+            require_non_negative("friction_coulomb", self.friction.coulomb[i])?;
+        }
+        require_positive("friction_smoothing", self.friction.smoothing)?;
+        Ok(())
+    }
+}
+
+impl Default for ControllerConfig {
+    fn default() -> Self {
+        Self::paper()
+    }
+}
+
+/// What one step computed, for logging.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Diagnostics {
+    /// e1 = q − q_d, heading wrapped.
+    pub tracking_error: [f64; 3],
+    /// ė1 = H(q) v − q̇_d.
+    pub error_rate: [f64; 3],
+    /// S = λ e1 + H e2.
+    pub surface: [f64; 3],
+    /// The reaching gain used on each axis.
+    pub c3: [f64; 3],
+    /// Filtered virtual control α_f = [v, ω] (feedforward included).
+    pub alpha_f: [f64; 2],
+    /// Its derivative as the controller used it.
+    pub alpha_f_rate: [f64; 2],
+    /// Torque before saturation.
+    pub torque_demand: [f64; 2],
+    /// Whether either wheel torque was clipped this step.
+    pub saturated: bool,
+}
+
+/// Per-robot memory of the controller: the filter and the last diagnostics.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct ControllerState {
+    /// The filter's output; `None` until the first step initialises it with α.
+    filtered: Option<Filtered>,
+    pub diagnostics: Diagnostics,
+    pub steps: u64,
+}
+
+/// What the filter holds. Without a reference acceleration it filters the whole virtual control α;
+/// with one, the feedforward part H⁺q̇_d is differentiated exactly and only the feedback part is filtered.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Filtered {
+    Whole(Vector2<f64>),
+    FeedbackOnly(Vector2<f64>),
+}
+
+/// The validated configuration with its constant matrices precomputed; shared by the single and the
+/// batched controller so that both run the very same step.
+#[derive(Debug, Clone)]
+pub struct Law {
+    config: ControllerConfig,
+    filter_gain: f64,
+    /// (M̄⁻¹B̄)⁻¹ = B̄⁻¹M̄: with G = H M̄⁻¹B̄, the weighted left inverse is G⁺_W = B̄⁻¹M̄ H⁺_W.
+    torque_map: Matrix2<f64>,
+    mass_matrix_inverse: Matrix2<f64>,
+}
+
+impl Law {
+    pub fn new(config: ControllerConfig) -> Result<Self, ParameterError> {
+        config.validate()?;
+        let robot = &config.robot;
+        let mass_matrix_inverse = robot.mass_matrix().try_inverse().expect("positive mass and inertia");
+        let torque_map = (mass_matrix_inverse * robot.input_matrix())
+            .try_inverse()
+            .expect("B̄ is invertible for positive r and L");
+        let filter_gain = 1.0 - (-config.ts / config.filter_time).exp();
+        Ok(Self { config, filter_gain, torque_map, mass_matrix_inverse })
+    }
+
+    pub fn config(&self) -> &ControllerConfig {
+        &self.config
+    }
+
+    /// One control period. Inputs are checked before anything changes: on error, `state` is untouched.
+    pub fn step(
+        &self,
+        state: &mut ControllerState,
+        pose: [f64; 3],
+        velocity: [f64; 2],
+        ref_pose: [f64; 3],
+        ref_velocity: [f64; 3],
+        ref_accel: Option<[f64; 3]>,
+    ) -> Result<[f64; 2], ParameterError> {
+        require_finite("pose", &pose)?;
+        require_finite("velocity", &velocity)?;
+        require_finite("ref_pose", &ref_pose)?;
+        require_finite("ref_velocity", &ref_velocity)?;
+        if let Some(accel) = &ref_accel {
+            require_finite("ref_accel", accel)?;
+        }
+        let (torque, filtered, diagnostics) =
+            self.compute(state.filtered, pose, velocity, ref_pose, ref_velocity, ref_accel);
+        state.filtered = Some(filtered);
+        state.diagnostics = diagnostics;
+        state.steps += 1;
+        Ok(torque)
+    }
+
+    fn compute(
+        &self,
+        filtered: Option<Filtered>,
+        pose: [f64; 3],
+        velocity: [f64; 2],
+        ref_pose: [f64; 3],
+        ref_velocity: [f64; 3],
+        ref_accel: Option<[f64; 3]>,
+    ) -> ([f64; 2], Filtered, Diagnostics) {
+        let cfg = &self.config;
+        let robot = &cfg.robot;
+        let w = cfg.heading_weight;
+        let theta = pose[2];
+        let v = Vector2::from(velocity);
+        let q_d_dot = Vector3::from(ref_velocity);
+        let c1 = Vector3::from(cfg.c1);
+        let lam = Vector3::from(cfg.lam);
+
+        let mut e1 = Vector3::new(pose[0] - ref_pose[0], pose[1] - ref_pose[1], pose[2] - ref_pose[2]);
+        e1[2] = wrap_angle(e1[2]);
+        let h = robot.kinematics(theta);
+        let h_pinv = robot.kinematics_left_inverse(theta, w);
+        let e1_dot = h * v - q_d_dot;
+
+        // Virtual control α = H⁺(q̇_d − c1 e1), through T α̇_f + α_f = α discretised exactly.
+        let feedforward = h_pinv * q_d_dot;
+        let feedback = -(h_pinv * c1.component_mul(&e1));
+        let alpha = feedforward + feedback;
+        let a = self.filter_gain;
+        let t = cfg.filter_time;
+        let (next, alpha_f, alpha_f_rate) = match ref_accel {
+            None => {
+                let previous = match filtered {
+                    None => alpha,
+                    Some(Filtered::Whole(f)) => f,
+                    Some(Filtered::FeedbackOnly(f)) => f + feedforward,
+                };
+                let f = previous + a * (alpha - previous);
+                (Filtered::Whole(f), f, (alpha - f) / t)
+            }
+            Some(accel) => {
+                let previous = match filtered {
+                    None => feedback,
+                    Some(Filtered::FeedbackOnly(f)) => f,
+                    Some(Filtered::Whole(f)) => f - feedforward,
+                };
+                let f = previous + a * (feedback - previous);
+                let feedforward_rate = robot.kinematics_left_inverse_rate(theta, v[1], w) * q_d_dot
+                    + h_pinv * Vector3::from(accel);
+                (Filtered::FeedbackOnly(f), f + feedforward, feedforward_rate + (feedback - f) / t)
+            }
+        };
+
+        let e2 = v - alpha_f;
+        let surface = lam.component_mul(&e1) + h * e2;
+
+        let mut c3 = Vector3::from(cfg.c3);
+        if let Some(gains) = &cfg.fuzzy {
+            for axis in 0..3 {
+                c3[axis] = gains[axis].evaluate(e1[axis], e1_dot[axis]);
+            }
+        }
+        let phi = cfg.boundary_layer;
+        let switching = surface.map(|s| if phi > 0.0 { (s / phi).clamp(-1.0, 1.0) } else { sign(s) });
+
+        // Gτ = Ṡ_target − λė1 − Ḣe2 + Hα̇_f + HM̄⁻¹(C̄v + F̂), with Ṡ_target = −c2 sgn(S) − c3 S.
+        let reaching = -(Vector3::from(cfg.c2).component_mul(&switching)) - c3.component_mul(&surface);
+        let drift = robot.coriolis(v[1]) * v + cfg.friction.force(&v);
+        let demand = reaching - lam.component_mul(&e1_dot) - robot.kinematics_rate(theta, v[1]) * e2
+            + h * alpha_f_rate
+            + h * (self.mass_matrix_inverse * drift);
+        let torque_demand = self.torque_map * (h_pinv * demand);
+
+        let limit = cfg.torque_limit;
+        let torque = [torque_demand[0].clamp(-limit, limit), torque_demand[1].clamp(-limit, limit)];
+        let saturated = torque[0] != torque_demand[0] || torque[1] != torque_demand[1];
+        let diagnostics = Diagnostics {
+            tracking_error: e1.into(),
+            error_rate: e1_dot.into(),
+            surface: surface.into(),
+            c3: c3.into(),
+            alpha_f: alpha_f.into(),
+            alpha_f_rate: alpha_f_rate.into(),
+            torque_demand: torque_demand.into(),
+            saturated,
+        };
+        (torque, next, diagnostics)
+    }
+}
+
+fn sign(x: f64) -> f64 {
+    if x > 0.0 {
+        1.0
+    } else if x < 0.0 {
+        -1.0
+    } else {
+        0.0
+    }
+}
+
+/// One robot's controller: the law plus its state.
+#[derive(Debug, Clone)]
+pub struct Controller {
+    law: Law,
+    state: ControllerState,
+}
+
+impl Controller {
+    pub fn new(config: ControllerConfig) -> Result<Self, ParameterError> {
+        Ok(Self { law: Law::new(config)?, state: ControllerState::default() })
+    }
+
+    /// Wheel torques [τ_right, τ_left], N·m. See [`Law::step`].
+    pub fn step(
+        &mut self,
+        pose: [f64; 3],
+        velocity: [f64; 2],
+        ref_pose: [f64; 3],
+        ref_velocity: [f64; 3],
+        ref_accel: Option<[f64; 3]>,
+    ) -> Result<[f64; 2], ParameterError> {
+        self.law.step(&mut self.state, pose, velocity, ref_pose, ref_velocity, ref_accel)
+    }
+
+    /// Forgets the filter, as before the first step.
+    pub fn reset(&mut self) {
+        self.state = ControllerState::default();
+    }
+
+    pub fn state(&self) -> &ControllerState {
+        &self.state
+    }
+
+    pub fn config(&self) -> &ControllerConfig {
+        self.law.config()
+    }
+}
+
+/// N independent controllers sharing one configuration, stepped together.
+#[derive(Debug, Clone)]
+pub struct BatchController {
+    law: Law,
+    states: Vec<ControllerState>,
+}
+
+impl BatchController {
+    pub fn new(n: usize, config: ControllerConfig) -> Result<Self, ParameterError> {
+        if n == 0 {
+            return Err(ParameterError::new("n", "must be at least 1"));
+        }
+        Ok(Self { law: Law::new(config)?, states: vec![ControllerState::default(); n] })
+    }
+
+    pub fn len(&self) -> usize {
+        self.states.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.states.is_empty()
+    }
+
+    pub fn states(&self) -> &[ControllerState] {
+        &self.states
+    }
+
+    pub fn config(&self) -> &ControllerConfig {
+        self.law.config()
+    }
+
+    pub fn reset(&mut self) {
+        self.states.iter_mut().for_each(|s| *s = ControllerState::default());
+    }
+
+    /// Steps every robot; `out[i]` receives robot i's torques. All inputs are checked first, so an error
+    /// leaves every robot's state as it was.
+    pub fn step(
+        &mut self,
+        poses: &[[f64; 3]],
+        velocities: &[[f64; 2]],
+        ref_poses: &[[f64; 3]],
+        ref_velocities: &[[f64; 3]],
+        ref_accels: Option<&[[f64; 3]]>,
+        out: &mut [[f64; 2]],
+    ) -> Result<(), ParameterError> {
+        let n = self.states.len();
+        let lengths = [
+            ("poses", poses.len()),
+            ("velocities", velocities.len()),
+            ("ref_poses", ref_poses.len()),
+            ("ref_velocities", ref_velocities.len()),
+            ("ref_accels", ref_accels.map_or(n, |a| a.len())),
+            ("out", out.len()),
+        ];
+        for (name, len) in lengths {
+            if len != n {
+                return Err(ParameterError::new(name, format!("has {len} rows, the batch has {n} robots")));
+            }
+        }
+        for (name, rows) in [("poses", poses), ("ref_poses", ref_poses), ("ref_velocities", ref_velocities)] {
+            check_rows(name, rows)?;
+        }
+        check_rows("velocities", velocities)?;
+        if let Some(accels) = ref_accels {
+            check_rows("ref_accels", accels)?;
+        }
+        for i in 0..n {
+            let (torque, filtered, diagnostics) = self.law.compute(
+                self.states[i].filtered,
+                poses[i],
+                velocities[i],
+                ref_poses[i],
+                ref_velocities[i],
+                ref_accels.map(|a| a[i]),
+            );
+            let state = &mut self.states[i];
+            state.filtered = Some(filtered);
+            state.diagnostics = diagnostics;
+            state.steps += 1;
+            out[i] = torque;
+        }
+        Ok(())
+    }
+}
+
+fn check_rows<const K: usize>(name: &str, rows: &[[f64; K]]) -> Result<(), ParameterError> {
+    for (i, row) in rows.iter().enumerate() {
+        if let Some(j) = row.iter().position(|x| !x.is_finite()) {
+            return Err(ParameterError::new(name, format!("row {i}, column {j} is {}, must be finite", row[j])));
+        }
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::{Matrix3, Matrix3x2};
+
+    const START: [f64; 3] = [0.05, -0.05, 0.05];
+
+    #[test]
+    fn torque_map_is_the_general_weighted_left_inverse_of_g() {
+        let law = Law::new(ControllerConfig { heading_weight: 0.07, ..ControllerConfig::paper() }).unwrap();
+        let robot = law.config().robot;
+        let theta = 1.1;
+        let h: Matrix3x2<f64> = robot.kinematics(theta);
+        let g = h * robot.mass_matrix().try_inverse().unwrap() * robot.input_matrix();
+        let w = Matrix3::from_diagonal(&Vector3::new(1.0, 1.0, 0.07));
+        let general = (g.transpose() * w * g).try_inverse().unwrap() * g.transpose() * w;
+        let closed = law.torque_map * robot.kinematics_left_inverse(theta, 0.07);
+        assert!((general - closed).norm() < 1e-9 * general.norm());
+    }
+
+    #[test]
+    fn first_step_initialises_the_filter_with_alpha() {
+        let mut c = Controller::new(ControllerConfig::default()).unwrap();
+        c.step(START, [0.0, 0.0], [0.0; 3], [0.3, 0.1, 0.2], None).unwrap();
+        let d = c.state().diagnostics;
+        // α_f = α at the first step, so α̇_f = 0
+        assert_eq!(d.alpha_f_rate, [0.0, 0.0]);
+    }
+
+    #[test]
+    fn saturation_clips_and_is_reported() {
+        let mut c = Controller::new(ControllerConfig { torque_limit: 0.5, ..ControllerConfig::default() }).unwrap();
+        let tau = c.step([1.0, -1.0, 0.5], [0.0, 0.0], [0.0; 3], [0.0; 3], None).unwrap();
+        assert!(tau.iter().all(|t| t.abs() <= 0.5));
+        assert!(c.state().diagnostics.saturated);
+        assert!(c.state().diagnostics.torque_demand.iter().any(|t| t.abs() > 0.5));
+    }
+
+    #[test]
+    fn a_rejected_step_leaves_the_state_unchanged() {
+        let mut c = Controller::new(ControllerConfig::default()).unwrap();
+        c.step(START, [0.1, 0.0], [0.0; 3], [0.0; 3], None).unwrap();
+        let before = *c.state();
+        let err = c.step([f64::NAN, 0.0, 0.0], [0.1, 0.0], [0.0; 3], [0.0; 3], None).unwrap_err();
+        assert_eq!(err.argument, "pose");
+        assert_eq!(*c.state(), before);
+    }
+
+    #[test]
+    fn fixed_gain_is_used_without_fuzzy() {
+        let cfg = ControllerConfig { fuzzy: None, c3: [12.0, 13.0, 14.0], ..ControllerConfig::default() };
+        let mut c = Controller::new(cfg).unwrap();
+        c.step(START, [0.0, 0.0], [0.0; 3], [0.0; 3], None).unwrap();
+        assert_eq!(c.state().diagnostics.c3, [12.0, 13.0, 14.0]);
+    }
+
+    #[test]
+    fn invalid_gains_name_the_axis() {
+        let cfg = ControllerConfig { lam: [1.0, -2.0, 1.0], ..ControllerConfig::default() };
+        assert_eq!(Controller::new(cfg).unwrap_err().argument, "lam[y]");
+    }
+
+    #[test]
+    fn batch_matches_single_controllers() {
+        let cfg = ControllerConfig::default();
+        let mut batch = BatchController::new(3, cfg.clone()).unwrap();
+        let mut singles: Vec<_> = (0..3).map(|_| Controller::new(cfg.clone()).unwrap()).collect();
+        let mut out = [[0.0; 2]; 3];
+        for k in 0..50 {
+            let t = k as f64 * 0.01;
+            let poses: Vec<[f64; 3]> = (0..3).map(|i| [0.01 * i as f64 + t, -0.02, 0.1 * t]).collect();
+            let vels: Vec<[f64; 2]> = (0..3).map(|i| [0.1 * i as f64, 0.2]).collect();
+            let refs = vec![[t, 0.0, 0.0]; 3];
+            let ref_vels = vec![[1.0, 0.0, 0.0]; 3];
+            batch.step(&poses, &vels, &refs, &ref_vels, None, &mut out).unwrap();
+            for i in 0..3 {
+                let tau = singles[i].step(poses[i], vels[i], refs[i], ref_vels[i], None).unwrap();
+                assert_eq!(tau, out[i]);
+            }
+        }
+    }
+
+    /// Closed loop on the exact nominal model, no saturation: the sliding law must drive the error down.
+    #[test]
+    fn tracks_a_straight_line_on_the_nominal_model() {
+        let cfg = ControllerConfig { heading_weight: 0.01, torque_limit: 1e6, ..ControllerConfig::default() };
+        let robot = cfg.robot;
+        let mut c = Controller::new(cfg).unwrap();
+        let (mut q, mut v) = (Vector3::new(0.05, -0.05, 0.05), Vector2::zeros());
+        let speed = 0.5;
+        let dt = 0.001;
+        for k in 0..3000 {
+            let t = k as f64 * dt;
+            let tau = c.step(q.into(), v.into(), [speed * t, 0.0, 0.0], [speed, 0.0, 0.0], None).unwrap();
+            let accel = robot.acceleration(v, Vector2::from(tau), Vector2::zeros());
+            q += robot.kinematics(q[2]) * v * dt;
+            v += accel * dt;
+        }
+        let t = 3000.0 * dt;
+        assert!((q[0] - speed * t).abs() < 2e-3 && q[1].abs() < 2e-3, "final pose {q:?}");
+    }
+}

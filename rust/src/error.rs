@@ -1,0 +1,48 @@
+//! Error types of the core, one enum per concern. The Python binding maps each of them to an exception
+//! in one place (`python/mod.rs`); nothing here knows about Python.
+
+use thiserror::Error;
+
+/// A parameter or an input that cannot be used: names the argument and says what was wrong with it.
+/// Raised before any state changes, so a rejected call leaves a controller exactly as it was.
+#[derive(Debug, Clone, PartialEq, Error)]
+#[error("{argument}: {problem}")]
+pub struct ParameterError {
+    pub argument: String,
+    pub problem: String,
+}
+
+impl ParameterError {
+    pub fn new(argument: impl Into<String>, problem: impl Into<String>) -> Self {
+        Self { argument: argument.into(), problem: problem.into() }
+    }
+}
+
+/// Checks that `value` is finite and strictly positive.
+pub fn require_positive(argument: &str, value: f64) -> Result<f64, ParameterError> {
+    if value.is_finite() && value > 0.0 {
+        Ok(value)
+    } else {
+        Err(ParameterError::new(argument, format!("must be finite and > 0, got {value}")))
+    }
+}
+
+/// Checks that `value` is finite and not negative.
+pub fn require_non_negative(argument: &str, value: f64) -> Result<f64, ParameterError> {
+    if value.is_finite() && value >= 0.0 {
+        Ok(value)
+    } else {
+        Err(ParameterError::new(argument, format!("must be finite and >= 0, got {value}")))
+    }
+}
+
+/// Checks that every element of `values` is finite.
+pub fn require_finite(argument: &str, values: &[f64]) -> Result<(), ParameterError> {
+    match values.iter().position(|v| !v.is_finite()) {
+        None => Ok(()),
+        Some(i) => Err(ParameterError::new(
+            argument,
+            format!("element {i} is {}, every element must be finite", values[i]),
+        )),
+    }
+}

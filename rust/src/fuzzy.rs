@@ -1,0 +1,235 @@
+//! Zero-order Sugeno inference with two inputs (spec section 2, step 7): the fuzzy gain that adapts c3.
+//!
+//! Each input is scaled into its universe ([−E, E] for e, [−Ė, Ė] for ė) and fuzzified by five triangular
+//! sets NB NS Z PS PB with evenly spaced peaks. Inputs beyond the universe are clamped, which makes the
+//! outer sets shoulders. Rules fire with the product t-norm and are defuzzified by the weighted average
+//! of their constant outputs. The sets form a partition of unity on the universe, so the total firing
+//! weight is 1 for every input and the division can never be by zero.
+//!
+//! ```
+//! use afdsc::fuzzy::{FuzzyGain, RulePreset};
+//! let gain = FuzzyGain::from_preset(RulePreset::Paper, 0.05, 0.5).unwrap();
+//! // both inputs at zero fire only the rule Z×Z, which is M = 30 in the paper's table
+//! assert_eq!(gain.evaluate(0.0, 0.0), 30.0);
+//! ```
+
+use crate::error::{require_finite, require_positive, ParameterError};
+
+/// Number of linguistic sets per input.
+pub const SETS: usize = 5;
+
+/// Output constants VS, S, M, B, VB of the paper.
+pub const PAPER_OUTPUTS: [f64; SETS] = [20.0, 25.0, 30.0, 35.0, 40.0];
+
+/// Rule consequents as indices into the output constants (0 = VS … 4 = VB); rows ė (NB … PB), columns e.
+pub type RuleTable = [[usize; SETS]; SETS];
+
+const VS: usize = 0;
+const S: usize = 1;
+const M: usize = 2;
+const B: usize = 3;
+const VB: usize = 4;
+
+/// The paper's Table 1, the labels outside the brackets.
+pub const PAPER_TABLE: RuleTable = [
+    [M, S, VS, S, M],
+    [B, M, S, M, B],
+    [VS, B, M, B, VS],
+    [B, M, S, M, B],
+    [M, S, VS, S, M],
+];
+
+/// The paper's Table 1, the labels inside the brackets.
+pub const PAPER_BRACKETED_TABLE: RuleTable = [
+    [M, B, VB, B, M],
+    [S, M, B, M, S],
+    [VB, S, M, S, VB],
+    [S, M, B, M, S],
+    [M, B, VB, B, M],
+];
+
+/// Named rule tables.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum RulePreset {
+    Paper,
+    PaperBracketed,
+}
+
+impl RulePreset {
+    pub const NAMES: [&'static str; 2] = ["paper", "paper-bracketed"];
+
+    pub fn from_name(name: &str) -> Result<Self, ParameterError> {
+        match name {
+            "paper" => Ok(Self::Paper),
+            "paper-bracketed" => Ok(Self::PaperBracketed),
+            other => Err(ParameterError::new(
+                "preset",
+                format!("unknown rule preset {other:?}; known presets: {}", Self::NAMES.join(", ")),
+            )),
+        }
+    }
+
+    pub fn table(self) -> RuleTable {
+        match self {
+            Self::Paper => PAPER_TABLE,
+            Self::PaperBracketed => PAPER_BRACKETED_TABLE,
+        }
+    }
+}
+
+/// Degrees of membership of `x` in the five sets of the universe [−range, range].
+pub fn memberships(x: f64, range: f64) -> [f64; SETS] {
+    let half = 0.5 * range;
+    // scaled position in set widths: 0 at NB's peak, 4 at PB's
+    let position = (x.clamp(-range, range) + range) / half;
+    let lower = (position.floor() as usize).min(SETS - 2);
+    let upper_weight = position - lower as f64;
+    let mut mu = [0.0; SETS];
+    mu[lower] = 1.0 - upper_weight;
+    mu[lower + 1] = upper_weight;
+    mu
+}
+
+/// The two-input Sugeno system; one per controlled axis.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FuzzyGain {
+    table: RuleTable,
+    outputs: [f64; SETS],
+    error_range: f64,
+    rate_range: f64,
+}
+
+impl FuzzyGain {
+    /// A system from any rule table, output constants and universes.
+    pub fn new(
+        table: RuleTable,
+        outputs: [f64; SETS],
+        error_range: f64,
+        rate_range: f64,
+    ) -> Result<Self, ParameterError> {
+        require_positive("e_range", error_range)?;
+        require_positive("de_range", rate_range)?;
+        require_finite("outputs", &outputs)?;
+        for (row, rules) in table.iter().enumerate() {
+            for (col, &index) in rules.iter().enumerate() {
+                if index >= SETS {
+                    return Err(ParameterError::new(
+                        "table",
+                        format!("entry [{row}][{col}] = {index} is not an output index 0..{}", SETS - 1),
+                    ));
+                }
+            }
+        }
+        Ok(Self { table, outputs, error_range, rate_range })
+    }
+
+    /// A named table with the paper's output constants.
+    pub fn from_preset(preset: RulePreset, error_range: f64, rate_range: f64) -> Result<Self, ParameterError> {
+        Self::new(preset.table(), PAPER_OUTPUTS, error_range, rate_range)
+    }
+
+    pub fn table(&self) -> &RuleTable {
+        &self.table
+    }
+
+    pub fn outputs(&self) -> &[f64; SETS] {
+        &self.outputs
+    }
+
+    pub fn error_range(&self) -> f64 {
+        self.error_range
+    }
+
+    pub fn rate_range(&self) -> f64 {
+        self.rate_range
+    }
+
+    /// c3 for an error `e` and its rate `de`. NaN in, NaN out.
+    pub fn evaluate(&self, e: f64, de: f64) -> f64 {
+        if e.is_nan() || de.is_nan() {
+            return f64::NAN;
+        }
+        let mu_e = memberships(e, self.error_range);
+        let mu_de = memberships(de, self.rate_range);
+        let mut weighted = 0.0;
+        let mut total = 0.0;
+        for (row, &w_row) in mu_de.iter().enumerate() {
+            if w_row == 0.0 {
+                continue;
+            }
+            for (col, &w_col) in mu_e.iter().enumerate() {
+                let w = w_row * w_col;
+                weighted += w * self.outputs[self.table[row][col]];
+                total += w;
+            }
+        }
+        weighted / total
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn paper() -> FuzzyGain {
+        FuzzyGain::from_preset(RulePreset::Paper, 0.04, 0.4).unwrap()
+    }
+
+    #[test]
+    fn memberships_partition_unity_and_clamp() {
+        for i in -300..=300 {
+            let x = i as f64 * 0.001;
+            let mu = memberships(x, 0.2);
+            assert!((mu.iter().sum::<f64>() - 1.0).abs() < 1e-12);
+            assert!(mu.iter().all(|&m| (0.0..=1.0).contains(&m)));
+        }
+        assert_eq!(memberships(5.0, 0.2), [0.0, 0.0, 0.0, 0.0, 1.0]);
+        assert_eq!(memberships(-5.0, 0.2), [1.0, 0.0, 0.0, 0.0, 0.0]);
+        assert_eq!(memberships(f64::INFINITY, 0.2), [0.0, 0.0, 0.0, 0.0, 1.0]);
+        assert_eq!(memberships(0.0, 0.2), [0.0, 0.0, 1.0, 0.0, 0.0]);
+        let mu = memberships(0.05, 0.2); // halfway between Z and PS
+        assert!((mu[2] - 0.5).abs() < 1e-12 && (mu[3] - 0.5).abs() < 1e-12);
+    }
+
+    #[test]
+    fn rule_peaks_return_their_constants() {
+        let gain = paper();
+        let peaks = [-0.04, -0.02, 0.0, 0.02, 0.04];
+        let rate_peaks = [-0.4, -0.2, 0.0, 0.2, 0.4];
+        for (row, &de) in rate_peaks.iter().enumerate() {
+            for (col, &e) in peaks.iter().enumerate() {
+                let expected = PAPER_OUTPUTS[PAPER_TABLE[row][col]];
+                assert!((gain.evaluate(e, de) - expected).abs() < 1e-12);
+            }
+        }
+    }
+
+    #[test]
+    fn between_peaks_interpolates_bilinearly() {
+        let gain = paper();
+        // e halfway Z..PS, de at Z: 0.5·M + 0.5·B
+        assert!((gain.evaluate(0.01, 0.0) - 32.5).abs() < 1e-12);
+        let bracketed = FuzzyGain::from_preset(RulePreset::PaperBracketed, 0.04, 0.4).unwrap();
+        assert!((bracketed.evaluate(0.01, 0.0) - 27.5).abs() < 1e-12);
+    }
+
+    #[test]
+    fn table_is_symmetric_in_sign() {
+        let gain = paper();
+        for &(e, de) in &[(0.013, -0.21), (0.03, 0.11), (-0.07, 0.5)] {
+            let c = gain.evaluate(e, de);
+            assert!((c - gain.evaluate(-e, -de)).abs() < 1e-12);
+            assert!((c - gain.evaluate(-e, de)).abs() < 1e-12);
+        }
+    }
+
+    #[test]
+    fn rejects_bad_tables_and_ranges() {
+        let mut table = PAPER_TABLE;
+        table[1][3] = 5;
+        assert_eq!(FuzzyGain::new(table, PAPER_OUTPUTS, 1.0, 1.0).unwrap_err().argument, "table");
+        assert_eq!(FuzzyGain::new(PAPER_TABLE, PAPER_OUTPUTS, 0.0, 1.0).unwrap_err().argument, "e_range");
+        assert_eq!(FuzzyGain::new(PAPER_TABLE, PAPER_OUTPUTS, 1.0, -1.0).unwrap_err().argument, "de_range");
+        assert_eq!(RulePreset::from_name("nope").unwrap_err().argument, "preset");
+    }
+}

@@ -1,0 +1,17 @@
+//! afdsc: adaptive fuzzy dynamic surface control and grid A* for differential-drive robots.
+//!
+//! The core is plain Rust; the Python extension `afdsc._core` lives in [`python`] behind the `python`
+//! cargo feature, which maturin turns on.
+
+pub mod controller;
+pub mod error;
+pub mod fuzzy;
+pub mod model;
+
+#[cfg(feature = "python")]
+mod python;
+
+pub use controller::{BatchController, Controller, ControllerConfig, Diagnostics};
+pub use error::ParameterError;
+pub use fuzzy::{FuzzyGain, RulePreset};
+pub use model::RobotModel;

@@ -1,0 +1,201 @@
+//! The nominal robot model the controller believes (spec section 1): kinematics of point C and the
+//! reduced (Fierro–Lewis) dynamics. The simulated plant has its own, separate model on purpose.
+
+use nalgebra::{Matrix2, Matrix2x3, Matrix3x2, Vector2};
+
+use crate::error::{require_non_negative, require_positive, ParameterError};
+
+/// Geometry and inertia of a differential-drive robot, SI units.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RobotModel {
+    /// m, kg.
+    pub mass: f64,
+    /// I, yaw inertia about the axle midpoint, kg·m².
+    pub inertia: f64,
+    /// r, m.
+    pub wheel_radius: f64,
+    /// L, half the wheel track, m.
+    pub half_track: f64,
+    /// a, distance of the controlled point C ahead of the axle midpoint, m.
+    pub offset: f64,
+    /// d, distance of the centre of mass ahead of the axle midpoint, m.
+    pub com_offset: f64,
+}
+
+impl Default for RobotModel {
+    /// Contract v1's nominal robot (spec section 4).
+    fn default() -> Self {
+        Self { mass: 10.0, inertia: 0.56, wheel_radius: 0.06, half_track: 0.3, offset: 0.05, com_offset: 0.05 }
+    }
+}
+
+impl RobotModel {
+    pub fn new(
+        mass: f64,
+        inertia: f64,
+        wheel_radius: f64,
+        half_track: f64,
+        offset: f64,
+        com_offset: f64,
+    ) -> Result<Self, ParameterError> {
+        Ok(Self {
+            mass: require_positive("mass", mass)?,
+            inertia: require_positive("inertia", inertia)?,
+            wheel_radius: require_positive("wheel_radius", wheel_radius)?,
+            half_track: require_positive("half_track", half_track)?,
+            offset: require_positive("offset", offset)?,
+            com_offset: require_non_negative("com_offset", com_offset)?,
+        })
+    }
+
+    /// H(q): body velocity [v, ω] → velocity of point C and heading rate.
+    pub fn kinematics(&self, theta: f64) -> Matrix3x2<f64> {
+        let (s, c) = theta.sin_cos();
+        let a = self.offset;
+        Matrix3x2::new(c, -a * s, s, a * c, 0.0, 1.0)
+    }
+
+    /// Ḣ(q, ω) = ∂H/∂θ · ω.
+    pub fn kinematics_rate(&self, theta: f64, omega: f64) -> Matrix3x2<f64> {
+        let (s, c) = theta.sin_cos();
+        let a = self.offset;
+        Matrix3x2::new(-s * omega, -a * c * omega, c * omega, -a * s * omega, 0.0, 0.0)
+    }
+
+    /// H⁺_W = (HᵀWH)⁻¹HᵀW with W = diag(1, 1, w_θ). HᵀWH = diag(1, a² + w_θ), so the closed form
+    /// avoids a matrix inverse; w_θ = 1 is the plain Moore–Penrose inverse.
+    pub fn kinematics_left_inverse(&self, theta: f64, heading_weight: f64) -> Matrix2x3<f64> {
+        let (s, c) = theta.sin_cos();
+        let a = self.offset;
+        let k = a * a + heading_weight;
+        Matrix2x3::new(c, s, 0.0, -a * s / k, a * c / k, heading_weight / k)
+    }
+
+    /// d/dt H⁺_W(q) for a heading turning at ω.
+    pub fn kinematics_left_inverse_rate(&self, theta: f64, omega: f64, heading_weight: f64) -> Matrix2x3<f64> {
+        let (s, c) = theta.sin_cos();
+        let a = self.offset;
+        let k = a * a + heading_weight;
+        Matrix2x3::new(-s * omega, c * omega, 0.0, -a * c * omega / k, -a * s * omega / k, 0.0)
+    }
+
+    /// M̄ = diag(m, I).
+    pub fn mass_matrix(&self) -> Matrix2<f64> {
+        Matrix2::new(self.mass, 0.0, 0.0, self.inertia)
+    }
+
+    /// C̄(ω) = [[0, −m d ω], [m d ω, 0]].
+    pub fn coriolis(&self, omega: f64) -> Matrix2<f64> {
+        let k = self.mass * self.com_offset * omega;
+        Matrix2::new(0.0, -k, k, 0.0)
+    }
+
+    /// B̄ = (1/r)[[1, 1], [L, −L]]: wheel torques [τ_right, τ_left] → body force and yaw moment.
+    pub fn input_matrix(&self) -> Matrix2<f64> {
+        let r = self.wheel_radius;
+        let l = self.half_track;
+        Matrix2::new(1.0 / r, 1.0 / r, l / r, -l / r)
+    }
+
+    /// v̇ = M̄⁻¹ (B̄ τ − C̄(ω) v − F), the reduced dynamics of spec section 1 solved for the acceleration.
+    pub fn acceleration(&self, velocity: Vector2<f64>, torque: Vector2<f64>, friction: Vector2<f64>) -> Vector2<f64> {
+        let force = self.input_matrix() * torque - self.coriolis(velocity[1]) * velocity - friction;
+        Vector2::new(force[0] / self.mass, force[1] / self.inertia)
+    }
+}
+
+/// Wraps an angle to (−π, π].
+pub fn wrap_angle(angle: f64) -> f64 {
+    use std::f64::consts::PI;
+    let wrapped = (angle + PI).rem_euclid(2.0 * PI) - PI;
+    if wrapped <= -PI {
+        wrapped + 2.0 * PI
+    } else {
+        wrapped
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::{Matrix2, Matrix3};
+
+    fn close(a: f64, b: f64) -> bool {
+        (a - b).abs() < 1e-12
+    }
+
+    #[test]
+    fn left_inverse_undoes_kinematics_for_every_weight() {
+        let robot = RobotModel::default();
+        for &w in &[1.0, 0.3, 0.01] {
+            for i in 0..64 {
+                let theta = -4.0 + 0.125 * i as f64;
+                let product = robot.kinematics_left_inverse(theta, w) * robot.kinematics(theta);
+                assert!((product - Matrix2::identity()).norm() < 1e-12, "w={w} theta={theta}");
+            }
+        }
+    }
+
+    #[test]
+    fn unit_weight_is_the_moore_penrose_inverse() {
+        let robot = RobotModel::default();
+        let theta = 0.7;
+        let h = robot.kinematics(theta);
+        let expected = (h.transpose() * h).try_inverse().unwrap() * h.transpose();
+        assert!((robot.kinematics_left_inverse(theta, 1.0) - expected).norm() < 1e-12);
+        // weighted form against the general formula
+        let w = Matrix3::from_diagonal(&nalgebra::Vector3::new(1.0, 1.0, 0.04));
+        let expected_w = (h.transpose() * w * h).try_inverse().unwrap() * h.transpose() * w;
+        assert!((robot.kinematics_left_inverse(theta, 0.04) - expected_w).norm() < 1e-12);
+    }
+
+    #[test]
+    fn rates_match_finite_differences() {
+        let robot = RobotModel::default();
+        let (theta, omega, dt) = (0.4, 1.3, 1e-6);
+        let fd = (robot.kinematics(theta + omega * dt) - robot.kinematics(theta - omega * dt)) / (2.0 * dt);
+        assert!((fd - robot.kinematics_rate(theta, omega)).norm() < 1e-8);
+        let w = 0.05;
+        let fd = (robot.kinematics_left_inverse(theta + omega * dt, w)
+            - robot.kinematics_left_inverse(theta - omega * dt, w))
+            / (2.0 * dt);
+        assert!((fd - robot.kinematics_left_inverse_rate(theta, omega, w)).norm() < 1e-7);
+    }
+
+    #[test]
+    fn spinning_in_place_pushes_forward_when_com_is_ahead() {
+        let robot = RobotModel::default();
+        let accel = robot.acceleration(Vector2::new(0.0, 2.0), Vector2::zeros(), Vector2::zeros());
+        assert!(accel[0] > 0.0);
+        assert!(close(accel[0], robot.com_offset * 4.0));
+        // the matching yaw term opposes turning while moving forward: I ω̇ = −m d ω v
+        let accel = robot.acceleration(Vector2::new(1.0, 2.0), Vector2::zeros(), Vector2::zeros());
+        assert!(close(accel[1], -robot.mass * robot.com_offset * 2.0 / robot.inertia));
+    }
+
+    #[test]
+    fn equal_wheel_torques_drive_straight_opposite_ones_turn() {
+        let robot = RobotModel::default();
+        let forward = robot.acceleration(Vector2::zeros(), Vector2::new(1.0, 1.0), Vector2::zeros());
+        assert!(close(forward[0], 2.0 / robot.wheel_radius / robot.mass) && close(forward[1], 0.0));
+        let turn = robot.acceleration(Vector2::zeros(), Vector2::new(1.0, -1.0), Vector2::zeros());
+        assert!(close(turn[0], 0.0) && turn[1] > 0.0, "right wheel forward turns left (ω > 0)");
+    }
+
+    #[test]
+    fn rejects_non_physical_parameters() {
+        assert_eq!(RobotModel::new(-1.0, 0.56, 0.06, 0.3, 0.05, 0.05).unwrap_err().argument, "mass");
+        assert_eq!(RobotModel::new(10.0, 0.56, 0.06, 0.3, 0.0, 0.05).unwrap_err().argument, "offset");
+        assert_eq!(RobotModel::new(10.0, f64::NAN, 0.06, 0.3, 0.05, 0.05).unwrap_err().argument, "inertia");
+    }
+
+    #[test]
+    fn wrap_angle_lands_in_half_open_interval() {
+        use std::f64::consts::PI;
+        assert!(close(wrap_angle(PI), PI));
+        assert!(close(wrap_angle(-PI), PI));
+        assert!(close(wrap_angle(3.0 * PI / 2.0), -PI / 2.0));
+        assert!(close(wrap_angle(0.25), 0.25));
+        assert!(close(wrap_angle(-7.0), -7.0 + 2.0 * PI));
+    }
+}
