@@ -1,0 +1,68 @@
+//! Conversions between Python values and the fixed-size arrays of the core. A NumPy float64 array is
+//! read in place; anything else array-like goes through `numpy.asarray` once.
+
+use numpy::{PyArray1, PyArray2, PyArrayMethods, PyReadonlyArray2, PyUntypedArrayMethods};
+use pyo3::prelude::*;
+use pyo3::types::{PyFloat, PyInt};
+
+use crate::error::ParameterError;
+
+/// A vector of exactly `N` floats from a NumPy array or any sequence.
+pub fn vector<const N: usize>(name: &str, value: &Bound<'_, PyAny>) -> PyResult<[f64; N]> {
+    if let Ok(array) = value.cast::<PyArray1<f64>>() {
+        let array = array.readonly();
+        let slice = array.as_slice().map_err(|_| ParameterError::new(name, "array is not contiguous"))?;
+        return slice
+            .try_into()
+            .map_err(|_| ParameterError::new(name, format!("expected {N} values, got {}", slice.len())).into());
+    }
+    let values: Vec<f64> = value
+        .extract()
+        .map_err(|_| ParameterError::new(name, format!("expected a sequence of {N} numbers")))?;
+    let len = values.len();
+    values.try_into().map_err(|_| ParameterError::new(name, format!("expected {N} values, got {len}")).into())
+}
+
+/// A gain given as a scalar (the same on every axis) or as one value per axis.
+pub fn per_axis(name: &str, value: &Bound<'_, PyAny>) -> PyResult<[f64; 3]> {
+    if let Ok(scalar) = value.extract::<f64>() {
+        return Ok([scalar; 3]);
+    }
+    vector::<3>(name, value)
+        .map_err(|_| ParameterError::new(name, "expected a number or 3 numbers (x, y, theta)").into())
+}
+
+/// A C-contiguous float64 (N, K) array; converts other array-likes once.
+pub fn matrix<'py>(name: &str, value: &Bound<'py, PyAny>, rows: usize, cols: usize) -> PyResult<PyReadonlyArray2<'py, f64>> {
+    let py = value.py();
+    let array = match value.cast::<PyArray2<f64>>() {
+        Ok(a) if a.is_c_contiguous() => a.clone(),
+        _ => {
+            let numpy = py.import("numpy")?;
+            let converted = numpy
+                .call_method1("ascontiguousarray", (value, "float64"))
+                .map_err(|_| ParameterError::new(name, "expected a numeric array"))?;
+            converted.cast_into::<PyArray2<f64>>().map_err(|_| {
+                ParameterError::new(name, format!("expected a 2-D array of shape ({rows}, {cols})"))
+            })?
+        }
+    };
+    let shape = array.shape();
+    if shape != [rows, cols] {
+        return Err(ParameterError::new(name, format!("expected shape ({rows}, {cols}), got {shape:?}")).into());
+    }
+    Ok(array.readonly())
+}
+
+/// Rows of a contiguous (N, K) array seen as fixed-size arrays, without copying.
+pub fn rows<'a, const K: usize>(array: &'a PyReadonlyArray2<'_, f64>) -> &'a [[f64; K]] {
+    let slice = array.as_slice().expect("matrix() returns C-contiguous arrays");
+    let (chunks, rest) = slice.as_chunks::<K>();
+    debug_assert!(rest.is_empty());
+    chunks
+}
+
+/// A plain Python number (not an array, not a 0-d array).
+pub fn is_scalar(value: &Bound<'_, PyAny>) -> bool {
+    value.is_instance_of::<PyFloat>() || value.is_instance_of::<PyInt>()
+}

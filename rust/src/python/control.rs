@@ -1,0 +1,479 @@
+//! `Robot`, `FuzzyGain`, `Controller` and `BatchController` for Python. Defaults come from the core's
+//! `ControllerConfig::default()`, so there is one source of them.
+
+use numpy::ndarray::Zip;
+use numpy::{IntoPyArray, PyArray1, PyArray2, PyArrayDyn, PyArrayMethods, PyReadonlyArrayDyn};
+use pyo3::prelude::*;
+use pyo3::types::{PyDict, PySequence};
+
+use super::arrays::{is_scalar, matrix, per_axis, rows, vector};
+use crate::controller::{self, ControllerConfig, Diagnostics, FrictionEstimate, DEFAULT_ERROR_RANGE, DEFAULT_RATE_RANGE};
+use crate::error::ParameterError;
+use crate::fuzzy::{self, RulePreset, RuleTable, PAPER_OUTPUTS, SETS};
+use crate::model::RobotModel;
+
+pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_class::<Robot>()?;
+    m.add_class::<FuzzyGain>()?;
+    m.add_class::<Controller>()?;
+    m.add_class::<BatchController>()?;
+    Ok(())
+}
+
+/// The nominal robot model the controller believes (SI units).
+#[pyclass(module = "afdsc", frozen, skip_from_py_object)]
+pub struct Robot {
+    model: RobotModel,
+}
+
+#[pymethods]
+impl Robot {
+    #[new]
+    #[pyo3(signature = (mass=10.0, inertia=0.56, wheel_radius=0.06, half_track=0.3, offset=0.05, com_offset=0.05))]
+    fn new(mass: f64, inertia: f64, wheel_radius: f64, half_track: f64, offset: f64, com_offset: f64) -> PyResult<Self> {
+        Ok(Self { model: RobotModel::new(mass, inertia, wheel_radius, half_track, offset, com_offset)? })
+    }
+
+    #[getter]
+    fn mass(&self) -> f64 {
+        self.model.mass
+    }
+    #[getter]
+    fn inertia(&self) -> f64 {
+        self.model.inertia
+    }
+    #[getter]
+    fn wheel_radius(&self) -> f64 {
+        self.model.wheel_radius
+    }
+    #[getter]
+    fn half_track(&self) -> f64 {
+        self.model.half_track
+    }
+    #[getter]
+    fn offset(&self) -> f64 {
+        self.model.offset
+    }
+    #[getter]
+    fn com_offset(&self) -> f64 {
+        self.model.com_offset
+    }
+
+    fn __repr__(&self) -> String {
+        let m = &self.model;
+        format!(
+            "Robot(mass={}, inertia={}, wheel_radius={}, half_track={}, offset={}, com_offset={})",
+            m.mass, m.inertia, m.wheel_radius, m.half_track, m.offset, m.com_offset
+        )
+    }
+}
+
+/// Zero-order Sugeno system giving the reaching gain c3 from an error and its rate.
+#[pyclass(module = "afdsc", frozen, skip_from_py_object)]
+pub struct FuzzyGain {
+    gain: fuzzy::FuzzyGain,
+    preset: Option<RulePreset>,
+}
+
+#[pymethods]
+impl FuzzyGain {
+    #[new]
+    #[pyo3(signature = (preset=None, e_range=DEFAULT_ERROR_RANGE, de_range=DEFAULT_RATE_RANGE, outputs=None, table=None))]
+    fn new(
+        preset: Option<&str>,
+        e_range: f64,
+        de_range: f64,
+        outputs: Option<&Bound<'_, PyAny>>,
+        table: Option<&Bound<'_, PyAny>>,
+    ) -> PyResult<Self> {
+        let outputs = match outputs {
+            None => PAPER_OUTPUTS,
+            Some(o) => vector::<SETS>("outputs", o)?,
+        };
+        let (table, preset) = match (table, preset) {
+            (Some(_), Some(_)) => {
+                return Err(ParameterError::new("table", "give either a preset or a table, not both").into())
+            }
+            (Some(t), None) => (rule_table(t)?, None),
+            (None, name) => {
+                let preset = RulePreset::from_name(name.unwrap_or("paper"))?;
+                (preset.table(), Some(preset))
+            }
+        };
+        Ok(Self { gain: fuzzy::FuzzyGain::new(table, outputs, e_range, de_range)?, preset })
+    }
+
+    /// c3 for error `e` and error rate `de`: floats give a float, arrays broadcast to an array.
+    fn evaluate<'py>(&self, py: Python<'py>, e: &Bound<'py, PyAny>, de: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyAny>> {
+        if is_scalar(e) && is_scalar(de) {
+            let value = self.gain.evaluate(e.extract()?, de.extract()?);
+            return Ok(value.into_pyobject(py)?.into_any());
+        }
+        let numpy = py.import("numpy")?;
+        let as_float = |name: &str, x: &Bound<'py, PyAny>| -> PyResult<Bound<'py, PyAny>> {
+            numpy.call_method1("asarray", (x, "float64")).map_err(|_| ParameterError::new(name, "expected numbers or a numeric array").into())
+        };
+        let pair = numpy
+            .call_method1("broadcast_arrays", (as_float("e", e)?, as_float("de", de)?))
+            .map_err(|err| ParameterError::new("de", format!("cannot broadcast with e: {err}")))?;
+        let e_array = pair.get_item(0)?.cast_into::<PyArrayDyn<f64>>()?;
+        let de_array = pair.get_item(1)?.cast_into::<PyArrayDyn<f64>>()?;
+        let e_view: PyReadonlyArrayDyn<f64> = e_array.readonly();
+        let de_view: PyReadonlyArrayDyn<f64> = de_array.readonly();
+        let out = Zip::from(e_view.as_array())
+            .and(de_view.as_array())
+            .map_collect(|&x, &dx| self.gain.evaluate(x, dx));
+        Ok(out.into_pyarray(py).into_any())
+    }
+
+    /// The rule table: output indices (0 = VS … 4 = VB), rows ė NB…PB, columns e NB…PB.
+    #[getter]
+    fn table<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<i64>> {
+        let rows: Vec<Vec<i64>> = self.gain.table().iter().map(|r| r.iter().map(|&i| i as i64).collect()).collect();
+        PyArray2::from_vec2(py, &rows).expect("5x5 table")
+    }
+    #[getter]
+    fn outputs<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        PyArray1::from_slice(py, self.gain.outputs())
+    }
+    #[getter]
+    fn e_range(&self) -> f64 {
+        self.gain.error_range()
+    }
+    #[getter]
+    fn de_range(&self) -> f64 {
+        self.gain.rate_range()
+    }
+    /// The preset's name, or None for a custom table.
+    #[getter]
+    fn preset(&self) -> Option<&'static str> {
+        self.preset.map(|p| match p {
+            RulePreset::Paper => RulePreset::NAMES[0],
+            RulePreset::PaperBracketed => RulePreset::NAMES[1],
+        })
+    }
+
+    fn __repr__(&self) -> String {
+        match self.preset() {
+            Some(name) => format!("FuzzyGain(preset={name:?}, e_range={}, de_range={})", self.e_range(), self.de_range()),
+            None => format!("FuzzyGain(table=<custom>, e_range={}, de_range={})", self.e_range(), self.de_range()),
+        }
+    }
+}
+
+fn rule_table(value: &Bound<'_, PyAny>) -> PyResult<RuleTable> {
+    let rows: Vec<Vec<i64>> = value
+        .extract()
+        .map_err(|_| ParameterError::new("table", "expected a 5x5 array of integer output indices"))?;
+    if rows.len() != SETS || rows.iter().any(|r| r.len() != SETS) {
+        return Err(ParameterError::new("table", "expected a 5x5 array of integer output indices").into());
+    }
+    let mut table = [[0usize; SETS]; SETS];
+    for (i, row) in rows.iter().enumerate() {
+        for (j, &index) in row.iter().enumerate() {
+            table[i][j] = usize::try_from(index)
+                .map_err(|_| ParameterError::new("table", format!("entry [{i}][{j}] = {index} is negative")))?;
+        }
+    }
+    Ok(table)
+}
+
+/// What `fuzzy=` was given as: left out (the default), `None` (fixed c3, i.e. DSC), or gains.
+enum FuzzyArg {
+    Default,
+    Off,
+    Gains([fuzzy::FuzzyGain; 3]),
+}
+
+impl<'a, 'py> FromPyObject<'a, 'py> for FuzzyArg {
+    type Error = PyErr;
+
+    fn extract(value: Borrowed<'a, 'py, PyAny>) -> PyResult<Self> {
+        if value.is_none() {
+            return Ok(Self::Off);
+        }
+        if let Ok(gain) = value.cast::<FuzzyGain>() {
+            let g = gain.get().gain.clone();
+            return Ok(Self::Gains([g.clone(), g.clone(), g]));
+        }
+        let invalid = || ParameterError::new("fuzzy", "expected a FuzzyGain, 3 FuzzyGains (x, y, theta) or None");
+        let seq = value.cast::<PySequence>().map_err(|_| invalid())?;
+        if seq.len()? != 3 {
+            return Err(invalid().into());
+        }
+        let item = |i: usize| -> PyResult<fuzzy::FuzzyGain> {
+            Ok(seq.get_item(i)?.cast::<FuzzyGain>().map_err(|_| invalid())?.get().gain.clone())
+        };
+        Ok(Self::Gains([item(0)?, item(1)?, item(2)?]))
+    }
+}
+
+/// Builds a configuration from keyword arguments; what is not given keeps the core's default.
+#[allow(clippy::too_many_arguments)]
+fn config_from(
+    robot: Option<PyRef<'_, Robot>>,
+    ts: Option<f64>,
+    c1: Option<&Bound<'_, PyAny>>,
+    lam: Option<&Bound<'_, PyAny>>,
+    c2: Option<&Bound<'_, PyAny>>,
+    filter_time: Option<f64>,
+    fuzzy: FuzzyArg,
+    c3: Option<&Bound<'_, PyAny>>,
+    torque_limit: Option<f64>,
+    boundary_layer: Option<f64>,
+    heading_weight: Option<f64>,
+    friction_viscous: Option<&Bound<'_, PyAny>>,
+    friction_coulomb: Option<&Bound<'_, PyAny>>,
+) -> PyResult<ControllerConfig> {
+    let mut config = ControllerConfig::default();
+    if let Some(robot) = robot {
+        config.robot = robot.model;
+    }
+    config.ts = ts.unwrap_or(config.ts);
+    for (name, given, slot) in [("c1", c1, &mut config.c1), ("lam", lam, &mut config.lam), ("c2", c2, &mut config.c2), ("c3", c3, &mut config.c3)] {
+        if let Some(value) = given {
+            *slot = per_axis(name, value)?;
+        }
+    }
+    config.filter_time = filter_time.unwrap_or(config.filter_time);
+    match fuzzy {
+        FuzzyArg::Default => {}
+        FuzzyArg::Off => config.fuzzy = None,
+        FuzzyArg::Gains(gains) => config.fuzzy = Some(gains),
+    }
+    config.torque_limit = torque_limit.unwrap_or(config.torque_limit);
+    config.boundary_layer = boundary_layer.unwrap_or(config.boundary_layer);
+    config.heading_weight = heading_weight.unwrap_or(config.heading_weight);
+    let mut friction = FrictionEstimate::default();
+    if let Some(value) = friction_viscous {
+        friction.viscous = vector::<2>("friction_viscous", value)?;
+    }
+    if let Some(value) = friction_coulomb {
+        friction.coulomb = vector::<2>("friction_coulomb", value)?;
+    }
+    config.friction = friction;
+    Ok(config)
+}
+
+/// Read-only view of a configuration, shared by both controller classes.
+fn config_dict<'py>(py: Python<'py>, config: &ControllerConfig) -> PyResult<Bound<'py, PyDict>> {
+    let d = PyDict::new(py);
+    d.set_item("ts", config.ts)?;
+    d.set_item("c1", config.c1.to_vec())?;
+    d.set_item("lam", config.lam.to_vec())?;
+    d.set_item("c2", config.c2.to_vec())?;
+    d.set_item("c3", config.c3.to_vec())?;
+    d.set_item("filter_time", config.filter_time)?;
+    d.set_item("fuzzy", config.fuzzy.is_some())?;
+    d.set_item("torque_limit", config.torque_limit)?;
+    d.set_item("boundary_layer", config.boundary_layer)?;
+    d.set_item("heading_weight", config.heading_weight)?;
+    d.set_item("friction_viscous", config.friction.viscous.to_vec())?;
+    d.set_item("friction_coulomb", config.friction.coulomb.to_vec())?;
+    Ok(d)
+}
+
+/// The AFDSC controller of one robot (spec section 2). `fuzzy=None` gives fixed-gain DSC.
+#[pyclass(module = "afdsc", skip_from_py_object)]
+pub struct Controller {
+    inner: controller::Controller,
+}
+
+#[pymethods]
+impl Controller {
+    #[new]
+    #[pyo3(signature = (*, robot=None, ts=None, c1=None, lam=None, c2=None, filter_time=None, fuzzy=FuzzyArg::Default,
+        c3=None, torque_limit=None, boundary_layer=None, heading_weight=None, friction_viscous=None, friction_coulomb=None))]
+    #[allow(clippy::too_many_arguments)]
+    fn new(
+        robot: Option<PyRef<'_, Robot>>,
+        ts: Option<f64>,
+        c1: Option<&Bound<'_, PyAny>>,
+        lam: Option<&Bound<'_, PyAny>>,
+        c2: Option<&Bound<'_, PyAny>>,
+        filter_time: Option<f64>,
+        fuzzy: FuzzyArg,
+        c3: Option<&Bound<'_, PyAny>>,
+        torque_limit: Option<f64>,
+        boundary_layer: Option<f64>,
+        heading_weight: Option<f64>,
+        friction_viscous: Option<&Bound<'_, PyAny>>,
+        friction_coulomb: Option<&Bound<'_, PyAny>>,
+    ) -> PyResult<Self> {
+        let config = config_from(robot, ts, c1, lam, c2, filter_time, fuzzy, c3, torque_limit, boundary_layer,
+            heading_weight, friction_viscous, friction_coulomb)?;
+        Ok(Self { inner: controller::Controller::new(config)? })
+    }
+
+    /// Wheel torques `[τ_right, τ_left]` (N·m) for one control period.
+    #[pyo3(signature = (pose, velocity, ref_pose, ref_velocity, ref_accel=None))]
+    fn step<'py>(
+        &mut self,
+        py: Python<'py>,
+        pose: &Bound<'py, PyAny>,
+        velocity: &Bound<'py, PyAny>,
+        ref_pose: &Bound<'py, PyAny>,
+        ref_velocity: &Bound<'py, PyAny>,
+        ref_accel: Option<&Bound<'py, PyAny>>,
+    ) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        let ref_accel = ref_accel.map(|a| vector::<3>("ref_accel", a)).transpose()?;
+        let torque = self.inner.step(
+            vector::<3>("pose", pose)?,
+            vector::<2>("velocity", velocity)?,
+            vector::<3>("ref_pose", ref_pose)?,
+            vector::<3>("ref_velocity", ref_velocity)?,
+            ref_accel,
+        )?;
+        Ok(PyArray1::from_slice(py, &torque))
+    }
+
+    /// Forgets the filter state, as before the first step.
+    fn reset(&mut self) {
+        self.inner.reset();
+    }
+
+    /// What the last step computed: `e1`, `e1_dot`, `S`, `c3`, `alpha_f`, `alpha_f_dot`, `torque_demand`, `saturated`.
+    #[getter]
+    fn diagnostics<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let d = &self.inner.state().diagnostics;
+        let out = PyDict::new(py);
+        for (key, values) in diagnostic_vectors(d) {
+            out.set_item(key, PyArray1::from_slice(py, values))?;
+        }
+        out.set_item("saturated", d.saturated)?;
+        Ok(out)
+    }
+
+    /// Steps taken since construction or the last reset.
+    #[getter]
+    fn steps(&self) -> u64 {
+        self.inner.state().steps
+    }
+
+    #[getter]
+    fn config<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        config_dict(py, self.inner.config())
+    }
+
+    #[getter]
+    fn robot(&self) -> Robot {
+        Robot { model: self.inner.config().robot }
+    }
+
+    fn __repr__(&self) -> String {
+        let c = self.inner.config();
+        format!("Controller(ts={}, c1={:?}, lam={:?}, c2={:?}, fuzzy={}, heading_weight={}, torque_limit={})",
+            c.ts, c.c1, c.lam, c.c2, if c.fuzzy.is_some() { "on" } else { "off" }, c.heading_weight, c.torque_limit)
+    }
+}
+
+fn diagnostic_vectors(d: &Diagnostics) -> [(&'static str, &[f64]); 7] {
+    [
+        ("e1", &d.tracking_error),
+        ("e1_dot", &d.error_rate),
+        ("S", &d.surface),
+        ("c3", &d.c3),
+        ("alpha_f", &d.alpha_f),
+        ("alpha_f_dot", &d.alpha_f_rate),
+        ("torque_demand", &d.torque_demand),
+    ]
+}
+
+/// N independent AFDSC controllers with one configuration, stepped in one call with the GIL released.
+#[pyclass(module = "afdsc", skip_from_py_object)]
+pub struct BatchController {
+    inner: controller::BatchController,
+}
+
+#[pymethods]
+impl BatchController {
+    #[new]
+    #[pyo3(signature = (n, *, robot=None, ts=None, c1=None, lam=None, c2=None, filter_time=None, fuzzy=FuzzyArg::Default,
+        c3=None, torque_limit=None, boundary_layer=None, heading_weight=None, friction_viscous=None, friction_coulomb=None))]
+    #[allow(clippy::too_many_arguments)]
+    fn new(
+        n: usize,
+        robot: Option<PyRef<'_, Robot>>,
+        ts: Option<f64>,
+        c1: Option<&Bound<'_, PyAny>>,
+        lam: Option<&Bound<'_, PyAny>>,
+        c2: Option<&Bound<'_, PyAny>>,
+        filter_time: Option<f64>,
+        fuzzy: FuzzyArg,
+        c3: Option<&Bound<'_, PyAny>>,
+        torque_limit: Option<f64>,
+        boundary_layer: Option<f64>,
+        heading_weight: Option<f64>,
+        friction_viscous: Option<&Bound<'_, PyAny>>,
+        friction_coulomb: Option<&Bound<'_, PyAny>>,
+    ) -> PyResult<Self> {
+        let config = config_from(robot, ts, c1, lam, c2, filter_time, fuzzy, c3, torque_limit, boundary_layer,
+            heading_weight, friction_viscous, friction_coulomb)?;
+        Ok(Self { inner: controller::BatchController::new(n, config)? })
+    }
+
+    /// Wheel torques, shape (N, 2), for poses (N, 3), velocities (N, 2), ref_poses (N, 3), ref_velocities (N, 3)
+    /// and optionally ref_accels (N, 3).
+    #[pyo3(signature = (poses, velocities, ref_poses, ref_velocities, ref_accels=None))]
+    fn step<'py>(
+        &mut self,
+        py: Python<'py>,
+        poses: &Bound<'py, PyAny>,
+        velocities: &Bound<'py, PyAny>,
+        ref_poses: &Bound<'py, PyAny>,
+        ref_velocities: &Bound<'py, PyAny>,
+        ref_accels: Option<&Bound<'py, PyAny>>,
+    ) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        let n = self.inner.len();
+        let poses = matrix("poses", poses, n, 3)?;
+        let velocities = matrix("velocities", velocities, n, 2)?;
+        let ref_poses = matrix("ref_poses", ref_poses, n, 3)?;
+        let ref_velocities = matrix("ref_velocities", ref_velocities, n, 3)?;
+        let ref_accels = ref_accels.map(|a| matrix("ref_accels", a, n, 3)).transpose()?;
+        let mut out = vec![[0.0f64; 2]; n];
+        let inner = &mut self.inner;
+        let (p, v, rp, rv) = (rows::<3>(&poses), rows::<2>(&velocities), rows::<3>(&ref_poses), rows::<3>(&ref_velocities));
+        let ra = ref_accels.as_ref().map(rows::<3>);
+        py.detach(|| inner.step(p, v, rp, rv, ra, &mut out))?;
+        let flat: Vec<f64> = out.into_iter().flatten().collect();
+        Ok(numpy::ndarray::Array2::from_shape_vec((n, 2), flat).expect("n x 2").into_pyarray(py))
+    }
+
+    fn reset(&mut self) {
+        self.inner.reset();
+    }
+
+    fn __len__(&self) -> usize {
+        self.inner.len()
+    }
+
+    /// The last step's diagnostics of every robot: the keys of `Controller.diagnostics`, each an (N, k) array,
+    /// and `saturated` an (N,) bool array.
+    #[getter]
+    fn diagnostics<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let states = self.inner.states();
+        let n = states.len();
+        let out = PyDict::new(py);
+        let keys = diagnostic_vectors(&Diagnostics::default()).map(|(k, v)| (k, v.len()));
+        for (index, (key, width)) in keys.iter().enumerate() {
+            let mut flat = Vec::with_capacity(n * width);
+            for s in states {
+                flat.extend_from_slice(diagnostic_vectors(&s.diagnostics)[index].1);
+            }
+            let array = numpy::ndarray::Array2::from_shape_vec((n, *width), flat).expect("n x width");
+            out.set_item(*key, array.into_pyarray(py))?;
+        }
+        let saturated: Vec<bool> = states.iter().map(|s| s.diagnostics.saturated).collect();
+        out.set_item("saturated", PyArray1::from_vec(py, saturated))?;
+        Ok(out)
+    }
+
+    #[getter]
+    fn config<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        config_dict(py, self.inner.config())
+    }
+
+    fn __repr__(&self) -> String {
+        format!("BatchController(n={})", self.inner.len())
+    }
+}
