@@ -1,0 +1,52 @@
+"""The ``afdsc`` command: parses arguments, calls one function per verb, prints. No logic of its own."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from typing import Callable, Dict, List, Optional
+
+# Each verb registers (add_arguments, run): add_arguments fills its subparser, run(args) -> exit status.
+Verb = Callable[[argparse.Namespace], int]
+
+
+def _parser() -> "tuple[argparse.ArgumentParser, Dict[str, Verb]]":
+    parser = argparse.ArgumentParser(prog="afdsc", description="AFDSC control and A* planning for differential-drive robots")
+    parser.add_argument("--version", action="version", version=_version())
+    verbs = parser.add_subparsers(dest="verb", metavar="VERB")
+    runners: Dict[str, Verb] = {}
+    for name, help_text, add_arguments, run in _VERBS:
+        sub = verbs.add_parser(name, help=help_text, description=help_text)
+        add_arguments(sub)
+        runners[name] = run
+    return parser, runners
+
+
+def _version() -> str:
+    from afdsc import __version__
+
+    return f"afdsc {__version__}"
+
+
+# (name, help, add_arguments, run); each verb's functions live beside the code they drive.
+_VERBS: List["tuple[str, str, Callable[[argparse.ArgumentParser], None], Verb]"] = []
+
+
+def main(argv: Optional[List[str]] = None) -> int:
+    parser, runners = _parser()
+    args = parser.parse_args(argv)
+    if args.verb is None:
+        parser.print_help()
+        return 2
+    try:
+        return runners[args.verb](args)
+    except KeyboardInterrupt:
+        print("afdsc: interrupted", file=sys.stderr)
+        return 130
+    except (ValueError, OSError, RuntimeError) as error:
+        print(f"afdsc {args.verb}: {error}", file=sys.stderr)
+        return 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
