@@ -1,0 +1,139 @@
+"""Type stubs for the compiled core `afdsc._core` (Rust, pyo3)."""
+
+from typing import Dict, Optional, Sequence, Union, overload
+
+import numpy as np
+import numpy.typing as npt
+
+__version__: str
+
+_Vector = Union[Sequence[float], npt.NDArray[np.float64]]
+_Gain = Union[float, Sequence[float]]
+_Array = npt.ArrayLike
+
+class Robot:
+    """The nominal model the controller believes (SI units; `offset` is a, `com_offset` is d)."""
+
+    def __init__(
+        self,
+        mass: float = 10.0,
+        inertia: float = 0.56,
+        wheel_radius: float = 0.06,
+        half_track: float = 0.3,
+        offset: float = 0.05,
+        com_offset: float = 0.05,
+    ) -> None: ...
+    @property
+    def mass(self) -> float: ...
+    @property
+    def inertia(self) -> float: ...
+    @property
+    def wheel_radius(self) -> float: ...
+    @property
+    def half_track(self) -> float: ...
+    @property
+    def offset(self) -> float: ...
+    @property
+    def com_offset(self) -> float: ...
+
+class FuzzyGain:
+    """Zero-order Sugeno system: c3 from an error e in [-e_range, e_range] and its rate in [-de_range, de_range]."""
+
+    def __init__(
+        self,
+        preset: Optional[str] = None,
+        e_range: float = 0.05,
+        de_range: float = 0.5,
+        outputs: Optional[Sequence[float]] = None,
+        table: Optional[_Array] = None,
+    ) -> None: ...
+    @overload
+    def evaluate(self, e: float, de: float) -> float: ...
+    @overload
+    def evaluate(self, e: _Array, de: _Array) -> npt.NDArray[np.float64]: ...
+    @property
+    def table(self) -> npt.NDArray[np.int64]: ...
+    @property
+    def outputs(self) -> npt.NDArray[np.float64]: ...
+    @property
+    def e_range(self) -> float: ...
+    @property
+    def de_range(self) -> float: ...
+    @property
+    def preset(self) -> Optional[str]: ...
+
+_Fuzzy = Union[FuzzyGain, Sequence[FuzzyGain], None]
+
+class Controller:
+    """AFDSC for one robot (spec section 2); fuzzy=None gives fixed-gain DSC."""
+
+    def __init__(
+        self,
+        *,
+        robot: Optional[Robot] = None,
+        ts: Optional[float] = None,
+        c1: Optional[_Gain] = None,
+        lam: Optional[_Gain] = None,
+        c2: Optional[_Gain] = None,
+        filter_time: Optional[float] = None,
+        fuzzy: _Fuzzy = ...,
+        c3: Optional[_Gain] = None,
+        torque_limit: Optional[float] = None,
+        boundary_layer: Optional[float] = None,
+        heading_weight: Optional[float] = None,
+        friction_viscous: Optional[Sequence[float]] = None,
+        friction_coulomb: Optional[Sequence[float]] = None,
+    ) -> None: ...
+    def step(
+        self,
+        pose: _Vector,
+        velocity: _Vector,
+        ref_pose: _Vector,
+        ref_velocity: _Vector,
+        ref_accel: Optional[_Vector] = None,
+    ) -> npt.NDArray[np.float64]: ...
+    def reset(self) -> None: ...
+    @property
+    def diagnostics(self) -> Dict[str, Union[npt.NDArray[np.float64], bool]]: ...
+    @property
+    def steps(self) -> int: ...
+    @property
+    def config(self) -> Dict[str, object]: ...
+    @property
+    def robot(self) -> Robot: ...
+
+class BatchController:
+    """N independent AFDSC controllers with one configuration; one step call per period, GIL released."""
+
+    def __init__(
+        self,
+        n: int,
+        *,
+        robot: Optional[Robot] = None,
+        ts: Optional[float] = None,
+        c1: Optional[_Gain] = None,
+        lam: Optional[_Gain] = None,
+        c2: Optional[_Gain] = None,
+        filter_time: Optional[float] = None,
+        fuzzy: _Fuzzy = ...,
+        c3: Optional[_Gain] = None,
+        torque_limit: Optional[float] = None,
+        boundary_layer: Optional[float] = None,
+        heading_weight: Optional[float] = None,
+        friction_viscous: Optional[Sequence[float]] = None,
+        friction_coulomb: Optional[Sequence[float]] = None,
+    ) -> None: ...
+    def step(
+        self,
+        poses: _Array,
+        velocities: _Array,
+        ref_poses: _Array,
+        ref_velocities: _Array,
+        ref_accels: Optional[_Array] = None,
+    ) -> npt.NDArray[np.float64]: ...
+    def reset(self) -> None: ...
+    def __len__(self) -> int: ...
+    @property
+    def diagnostics(self) -> Dict[str, npt.NDArray[np.generic]]: ...
+    @property
+    def config(self) -> Dict[str, object]: ...

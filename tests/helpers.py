@@ -1,0 +1,32 @@
+"""Shared test fixtures: a feasible circle reference and an exact nominal-model plant (spec sections 1, 3)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+A = 0.05  # point C offset of contract v1
+
+
+def circle_reference(t: float, offset: float = A):
+    """Spec section 3: point C on the paper circle, heading of the reference robot; q_d, q̇_d, q̈_d."""
+    w = 2 * np.pi / 5
+    phi = w * t + np.pi / 2
+    qd = np.array([1 + np.cos(phi), 1 + np.sin(phi), phi + np.pi / 2 - np.arcsin(offset / 1.0)])
+    qd_dot = np.array([-w * np.sin(phi), w * np.cos(phi), w])
+    qd_ddot = np.array([-w * w * np.cos(phi), -w * w * np.sin(phi), 0.0])
+    return qd, qd_dot, qd_ddot
+
+
+def nominal_plant_step(q, v, tau, dt, substeps=10, mass=10.0, inertia=0.56, r=0.06, L=0.3, a=A, d=A):
+    """Integrates q̇ = H v and the reduced dynamics of spec section 1 with explicit Euler substeps."""
+    h = dt / substeps
+    q, v = np.array(q, float), np.array(v, float)
+    for _ in range(substeps):
+        th = q[2]
+        qdot = np.array([np.cos(th) * v[0] - a * np.sin(th) * v[1], np.sin(th) * v[0] + a * np.cos(th) * v[1], v[1]])
+        vdot = np.array([
+            ((tau[0] + tau[1]) / r + mass * d * v[1] ** 2) / mass,
+            (L * (tau[0] - tau[1]) / r - mass * d * v[1] * v[0]) / inertia,
+        ])
+        q, v = q + h * qdot, v + h * vdot
+    return q, v

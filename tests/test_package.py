@@ -1,0 +1,55 @@
+"""The installed package matches its type stubs and ships its marker file."""
+
+from __future__ import annotations
+
+import ast
+import inspect
+from pathlib import Path
+
+import afdsc
+from afdsc import _core
+
+STUB = Path(afdsc.__file__).with_name("_core.pyi")
+
+
+def stub_classes():
+    tree = ast.parse(STUB.read_text())
+    classes = {}
+    for node in tree.body:
+        if isinstance(node, ast.ClassDef):
+            classes[node.name] = {
+                item.name for item in node.body if isinstance(item, ast.FunctionDef) and item.name != "__init__"
+            }
+    functions = {node.name for node in tree.body if isinstance(node, ast.FunctionDef)}
+    return classes, functions
+
+
+def test_py_typed_and_stub_are_installed():
+    assert Path(afdsc.__file__).with_name("py.typed").exists()
+    assert STUB.exists()
+
+
+def test_every_stubbed_name_exists_in_the_module_and_back():
+    classes, functions = stub_classes()
+    public = {name for name in dir(_core) if not name.startswith("_")}
+    module_classes = {n for n in public if inspect.isclass(getattr(_core, n)) and not issubclass(getattr(_core, n), BaseException)}
+    assert set(classes) == module_classes
+    for name in functions:
+        assert callable(getattr(_core, name))
+    for cls, members in classes.items():
+        real = {m for m in dir(getattr(_core, cls)) if not m.startswith("_") or m == "__len__"}
+        assert members <= real, f"{cls}: stubbed but missing {members - real}"
+        missing = {m for m in real if not m.startswith("_")} - members
+        assert not missing, f"{cls}: in the module but not stubbed: {missing}"
+
+
+def test_constructor_keywords_match_the_stub():
+    tree = ast.parse(STUB.read_text())
+    for node in tree.body:
+        if not isinstance(node, ast.ClassDef):
+            continue
+        init = next((i for i in node.body if isinstance(i, ast.FunctionDef) and i.name == "__init__"), None)
+        stub_args = [a.arg for a in init.args.args[1:] + init.args.kwonlyargs]
+        text_signature = getattr(_core, node.name).__text_signature__
+        for arg in stub_args:
+            assert arg in text_signature, f"{node.name}({arg}) is in the stub, not in {text_signature}"
