@@ -79,15 +79,21 @@ impl RulePreset {
 
 /// Degrees of membership of `x` in the five sets of the universe [−range, range].
 pub fn memberships(x: f64, range: f64) -> [f64; SETS] {
-    let half = 0.5 * range;
-    // scaled position in set widths: 0 at NB's peak, 4 at PB's
-    let position = (x.clamp(-range, range) + range) / half;
-    let lower = (position.floor() as usize).min(SETS - 2);
-    let upper_weight = position - lower as f64;
+    let (lower, upper_weight) = active_pair(x, range);
     let mut mu = [0.0; SETS];
     mu[lower] = 1.0 - upper_weight;
     mu[lower + 1] = upper_weight;
     mu
+}
+
+/// Neighbouring triangles overlap by half, so at most two sets are active for any input: `lower` and
+/// `lower + 1`, with degrees `1 − w` and `w`.
+fn active_pair(x: f64, range: f64) -> (usize, f64) {
+    let half = 0.5 * range;
+    // scaled position in set widths: 0 at NB's peak, 4 at PB's
+    let position = (x.clamp(-range, range) + range) / half;
+    let lower = (position.floor() as usize).min(SETS - 2);
+    (lower, position - lower as f64)
 }
 
 /// The two-input Sugeno system; one per controlled axis.
@@ -145,25 +151,22 @@ impl FuzzyGain {
     }
 
     /// c3 for an error `e` and its rate `de`. NaN in, NaN out.
+    ///
+    /// Only the (at most) 2 × 2 rules whose sets are active can fire, so only they are summed; the
+    /// result is the full weighted average, since every other rule has weight zero.
     pub fn evaluate(&self, e: f64, de: f64) -> f64 {
         if e.is_nan() || de.is_nan() {
             return f64::NAN;
         }
-        let mu_e = memberships(e, self.error_range);
-        let mu_de = memberships(de, self.rate_range);
-        let mut weighted = 0.0;
-        let mut total = 0.0;
-        for (row, &w_row) in mu_de.iter().enumerate() {
-            if w_row == 0.0 {
-                continue;
-            }
-            for (col, &w_col) in mu_e.iter().enumerate() {
-                let w = w_row * w_col;
-                weighted += w * self.outputs[self.table[row][col]];
-                total += w;
-            }
-        }
-        weighted / total
+        let (col, w_e) = active_pair(e, self.error_range);
+        let (row, w_de) = active_pair(de, self.rate_range);
+        let z = |r: usize, c: usize| self.outputs[self.table[r][c]];
+        let weights = [(1.0 - w_de) * (1.0 - w_e), (1.0 - w_de) * w_e, w_de * (1.0 - w_e), w_de * w_e];
+        let weighted = weights[0] * z(row, col)
+            + weights[1] * z(row, col + 1)
+            + weights[2] * z(row + 1, col)
+            + weights[3] * z(row + 1, col + 1);
+        weighted / (weights[0] + weights[1] + weights[2] + weights[3])
     }
 }
 

@@ -10,11 +10,14 @@ use crate::error::ParameterError;
 /// A vector of exactly `N` floats from a NumPy array or any sequence.
 pub fn vector<const N: usize>(name: &str, value: &Bound<'_, PyAny>) -> PyResult<[f64; N]> {
     if let Ok(array) = value.cast::<PyArray1<f64>>() {
-        let array = array.readonly();
-        let slice = array.as_slice().map_err(|_| ParameterError::new(name, "array is not contiguous"))?;
-        return slice
-            .try_into()
-            .map_err(|_| ParameterError::new(name, format!("expected {N} values, got {}", slice.len())).into());
+        // SAFETY: the values are copied out at once while this thread is attached to the interpreter,
+        // and nothing is called in between that could run Python code and resize or write the array.
+        // Skipping numpy's borrow tracking halves the cost of a single `Controller.step`.
+        if let Ok(slice) = unsafe { array.as_slice() } {
+            return slice
+                .try_into()
+                .map_err(|_| ParameterError::new(name, format!("expected {N} values, got {}", slice.len())).into());
+        }
     }
     let values: Vec<f64> = value
         .extract()

@@ -430,13 +430,16 @@ impl BatchController {
         let ref_poses = matrix("ref_poses", ref_poses, n, 3)?;
         let ref_velocities = matrix("ref_velocities", ref_velocities, n, 3)?;
         let ref_accels = ref_accels.map(|a| matrix("ref_accels", a, n, 3)).transpose()?;
-        let mut out = vec![[0.0f64; 2]; n];
-        let inner = &mut self.inner;
-        let (p, v, rp, rv) = (rows::<3>(&poses), rows::<2>(&velocities), rows::<3>(&ref_poses), rows::<3>(&ref_velocities));
-        let ra = ref_accels.as_ref().map(rows::<3>);
-        py.detach(|| inner.step(p, v, rp, rv, ra, &mut out))?;
-        let flat: Vec<f64> = out.into_iter().flatten().collect();
-        Ok(numpy::ndarray::Array2::from_shape_vec((n, 2), flat).expect("n x 2").into_pyarray(py))
+        let out = PyArray2::<f64>::zeros(py, [n, 2], false);
+        {
+            let mut writable = out.readwrite();
+            let torques = writable.as_slice_mut().expect("a new array is contiguous").as_chunks_mut::<2>().0;
+            let inner = &mut self.inner;
+            let (p, v, rp, rv) = (rows::<3>(&poses), rows::<2>(&velocities), rows::<3>(&ref_poses), rows::<3>(&ref_velocities));
+            let ra = ref_accels.as_ref().map(rows::<3>);
+            py.detach(|| inner.step(p, v, rp, rv, ra, torques))?;
+        }
+        Ok(out)
     }
 
     fn reset(&mut self) {
