@@ -525,6 +525,21 @@ mod tests {
         }
     }
 
+    #[test]
+    fn switching_feedforward_mode_keeps_the_filter_output_continuous() {
+        let mut c = Controller::new(ControllerConfig::default()).unwrap();
+        let (pose, vel, reference, ref_vel) = ([0.02, -0.01, 0.1], [0.3, 0.2], [0.0, 0.0, 0.05], [0.3, 0.0, 0.1]);
+        c.step(pose, vel, reference, ref_vel, None).unwrap();
+        let before = c.state().diagnostics.alpha_f;
+        c.step(pose, vel, reference, ref_vel, Some([0.0; 3])).unwrap();
+        let after = c.state().diagnostics.alpha_f;
+        // α is constant here and the filter sits on it, so neither representation may move α_f
+        assert!((before[0] - after[0]).abs() < 1e-12 && (before[1] - after[1]).abs() < 1e-12);
+        c.step(pose, vel, reference, ref_vel, None).unwrap();
+        let back = c.state().diagnostics.alpha_f;
+        assert!((back[0] - after[0]).abs() < 1e-12 && (back[1] - after[1]).abs() < 1e-12);
+    }
+
     /// Closed loop on the exact nominal model, no saturation: the sliding law must drive the error down.
     #[test]
     fn tracks_a_straight_line_on_the_nominal_model() {
