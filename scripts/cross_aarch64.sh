@@ -63,7 +63,7 @@ if [[ -z ${SKIP_APT:-} ]]; then
     apt-get update -q
     apt-get install -y -q --no-install-recommends \
         gcc-aarch64-linux-gnu libc6-dev-arm64-cross binutils-aarch64-linux-gnu \
-        qemu-user-static debootstrap debian-archive-keyring file unzip ca-certificates
+        qemu-user-static debootstrap debian-archive-keyring file ca-certificates
 fi
 
 log "Rust std for $TARGET"
@@ -87,9 +87,15 @@ fi
 # --- 2. cross build ---------------------------------------------------------------------------
 log "maturin build --release --target $TARGET ${MATURIN_ARGS[*]} (jobs=$JOBS)"
 rm -f "$OUT"/afdsc-*.whl
-export CARGO_TARGET_AARCH64_UNKNOWN_LINUX_GNU_LINKER=aarch64-linux-gnu-gcc
-export CC_aarch64_unknown_linux_gnu=aarch64-linux-gnu-gcc     # for any cc-crate C code
-export AR_aarch64_unknown_linux_gnu=aarch64-linux-gnu-ar
+if [[ -z ${ZIG:-} ]]; then
+    export CARGO_TARGET_AARCH64_UNKNOWN_LINUX_GNU_LINKER=aarch64-linux-gnu-gcc
+    export CC_aarch64_unknown_linux_gnu=aarch64-linux-gnu-gcc     # for any cc-crate C code
+    export AR_aarch64_unknown_linux_gnu=aarch64-linux-gnu-ar
+else
+    # maturin --zig sets its own zig linker wrapper; a gcc linker from the environment would
+    # override it and the wheel would again need glibc 2.34.
+    unset CARGO_TARGET_AARCH64_UNKNOWN_LINUX_GNU_LINKER CC_aarch64_unknown_linux_gnu AR_aarch64_unknown_linux_gnu
+fi
 export CARGO_BUILD_JOBS=$JOBS
 ( cd "$REPO" && nice -n 10 maturin build --release --locked --target "$TARGET" "${MATURIN_ARGS[@]}" --out "$OUT" )
 WHEEL=$(ls -1 "$OUT"/afdsc-*.whl | head -n1)
@@ -99,6 +105,7 @@ log "wheel: $WHEEL"
 # --- 3. arm64 Debian root with python3 + numpy ------------------------------------------------
 have_root() {
     [[ -x $CROSS_ROOT/usr/bin/python3 && -d $CROSS_ROOT/usr/lib/python3/dist-packages/numpy \
+        && -d $CROSS_ROOT/usr/lib/python3/dist-packages/pip \
         && -e $CROSS_ROOT/usr/lib/aarch64-linux-gnu/libblas.so.3 && -L $CROSS_ROOT/lib ]]
 }
 if ! have_root; then
@@ -106,7 +113,7 @@ if ! have_root; then
     rm -rf "$CROSS_ROOT"
     mkdir -p "$CROSS_ROOT"
     debootstrap --arch=arm64 --foreign --variant=minbase \
-        --include=python3,python3-numpy "$SUITE" "$CROSS_ROOT" "$MIRROR"
+        --include=python3,python3-numpy,python3-pip "$SUITE" "$CROSS_ROOT" "$MIRROR"
     # The first stage unpacked only the base system; unpack every downloaded .deb (python3, numpy
     # and their libraries). --keep-directory-symlink keeps debootstrap's merged-/usr symlinks
     # (/bin -> usr/bin, /lib -> usr/lib); plain `dpkg-deb -x` would replace them with directories.
@@ -120,19 +127,28 @@ if ! have_root; then
         [[ -e $lib && ! -e $multi/$(basename "$lib") ]] || continue
         ln -s "$(basename "$(dirname "$lib")")/$(basename "$lib")" "$multi/$(basename "$lib")"
     done
-    have_root || { echo "arm64 root has no python3/numpy after unpacking" >&2; exit 1; }
+    have_root || { echo "arm64 root has no python3/numpy/pip after unpacking" >&2; exit 1; }
 else
     log "reusing arm64 root $CROSS_ROOT"
 fi
 install -m 0755 "$(command -v qemu-aarch64-static)" "$CROSS_ROOT/usr/bin/qemu-aarch64-static"
+# Clean environment: the host's PIP_*/PYTHON* settings must not leak into the target Python.
+run_arm() {
+    env -i PATH=/usr/local/bin:/usr/bin:/bin HOME=/root LANG=C.UTF-8 PIP_ROOT_USER_ACTION=ignore \
+        "$(command -v chroot)" "$CROSS_ROOT" /usr/bin/qemu-aarch64-static /usr/bin/python3 "$@"
+}
 
-# --- 4. install the wheel into the arm64 root (unzip: host pip refuses a foreign-arch wheel) ----
+# --- 4. install the wheel with the target's own pip (under qemu), so its tag check applies -----
+# --target sidesteps Debian's externally-managed guard (bookworm) and keeps /usr/lib untouched.
 PYVER=$(ls -1d "$CROSS_ROOT"/usr/lib/python3.[0-9]* | head -n1 | xargs basename)
-SITE=$CROSS_ROOT/usr/local/lib/$PYVER/dist-packages
-log "installing wheel into $SITE"
-mkdir -p "$SITE"
-rm -rf "$SITE"/afdsc "$SITE"/afdsc-*.dist-info
-unzip -q -o "$WHEEL" -d "$SITE"
+SITE_IN=/usr/local/lib/$PYVER/dist-packages
+SITE=$CROSS_ROOT$SITE_IN
+log "pip install (aarch64 pip, qemu) into $SITE_IN"
+mkdir -p "$SITE" "$CROSS_ROOT/tmp/wheels"
+rm -rf "$SITE"/afdsc "$SITE"/afdsc-*.dist-info "$CROSS_ROOT"/tmp/wheels/*.whl
+cp "$WHEEL" "$CROSS_ROOT/tmp/wheels/"
+run_arm -m pip install --no-deps --no-index --disable-pip-version-check --no-cache-dir \
+    --upgrade --target "$SITE_IN" "/tmp/wheels/$(basename "$WHEEL")"
 SO=$(ls -1 "$SITE"/afdsc/_core*.so | head -n1)
 FILE_OUT=$(file -b "$SO")
 echo "file: $FILE_OUT"
@@ -143,10 +159,9 @@ GLIBC_MAX=$(aarch64-linux-gnu-objdump -T "$SO" | grep -o 'GLIBC_[0-9.]*' | sort 
 CALL='import afdsc; c = afdsc.Controller(); print(c.step([0.05,-0.05,0.05],[0,0],[0,0,0],[0.1,0,0]))'
 FULL='import afdsc, platform; c = afdsc.Controller(); t = c.step([0.05,-0.05,0.05],[0,0],[0,0,0],[0.1,0,0]); print(platform.machine(), afdsc.__version__, [float(x) for x in t])'
 
-run_arm() { chroot "$CROSS_ROOT" /usr/bin/qemu-aarch64-static /usr/bin/python3 -c "$1"; }
-log "aarch64 (qemu-user, chroot $CROSS_ROOT, Debian $SUITE, $(run_arm 'import os; print(os.confstr("CS_GNU_LIBC_VERSION"))'))"
-ARM_OUT=$(run_arm "$CALL")
-ARM_FULL=$(run_arm "$FULL")
+log "aarch64 (qemu-user, chroot $CROSS_ROOT, Debian $SUITE, $(run_arm -c 'import os; print(os.confstr("CS_GNU_LIBC_VERSION"))'))"
+ARM_OUT=$(run_arm -c "$CALL")
+ARM_FULL=$(run_arm -c "$FULL")
 echo "$ARM_OUT"; echo "$ARM_FULL"
 
 log "x86_64 ($HOST_PY)"
