@@ -20,8 +20,8 @@
 # /proc/sys/fs/binfmt_misc is not mounted in this container. Instead the static qemu binary is
 # copied into the arm64 root and called explicitly: `chroot ROOT qemu-aarch64-static python3 ...`.
 # That also means debootstrap's second stage (which runs arm64 maintainer scripts through dpkg)
-# is not possible, so the downloaded .debs are unpacked with dpkg-deb; Python and numpy need no
-# maintainer scripts to import.
+# is not possible, so the downloaded .debs are unpacked with tar; of the maintainer scripts only
+# the libblas/liblapack update-alternatives links matter for numpy, and those are recreated here.
 set -euo pipefail
 
 TARGET=aarch64-unknown-linux-gnu
