@@ -7,6 +7,7 @@ pub mod controller;
 pub mod error;
 pub mod fuzzy;
 pub mod model;
+pub mod plant;
 
 #[cfg(feature = "python")]
 mod python;

@@ -8,6 +8,7 @@ use crate::error::ParameterError;
 
 mod arrays;
 mod control;
+mod plant;
 
 impl From<ParameterError> for PyErr {
     fn from(error: ParameterError) -> Self {
@@ -20,5 +21,6 @@ impl From<ParameterError> for PyErr {
 fn core_module(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     control::register(m)?;
+    plant::register(m)?;
     Ok(())
 }

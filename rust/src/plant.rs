@@ -1,0 +1,588 @@
+//! The simulated TRUE robot (the plant) of the simulation study: the reduced dynamics of spec section 1
+//! with the plant's own parameters, and a wheel-slip variant. It shares nothing with [`crate::model`]
+//! on purpose: the controller must not know the plant's parameters.
+//!
+//! State of one robot, `[X, Y, θ, u, w, ω, φ_R, φ_L, ω_R, ω_L]`: position of the axle midpoint P,
+//! heading, forward and lateral velocity of P in the body frame, yaw rate, wheel angles and wheel spin
+//! rates. Point C (the controlled point) is P + a (cos θ, sin θ).
+//!
+//! Two traction models:
+//! - **rolling** (`traction = None`): no slip; `w = 0` and `r ω_{R,L} = u ± L ω` hold exactly. With wheel
+//!   inertia J = 0 this is exactly spec section 1: `m u̇ − m d ω² = (τ_R+τ_L)/r − F_v`,
+//!   `I ω̇ + m d ω u = L (τ_R−τ_L)/r − F_ω`. With J > 0 the wheels' spin adds 2J/r² to m and 2JL²/r² to I.
+//! - **slip** (`traction = Some(..)`): the wheels are free bodies (spin inertia J > 0) coupled to the
+//!   ground by friction-limited contact forces: one longitudinal force per wheel, limited to μ N_wheel,
+//!   and one lateral force at the axle, limited to μ_R N_R + μ_L N_L. Each contact sticks (Karnopp
+//!   model: its slip velocity is held at zero by the force that the constraint needs) while that force is
+//!   within its limit, and slides with kinetic friction μ N against its slip velocity otherwise. With μ
+//!   high every contact sticks, and the motion is the rolling model's exactly (same J).
+//!
+//! Integration: classical RK4 with the wheel torques held (zero-order hold) over each call to
+//! [`Plant::step`], in fixed substeps.
+
+use nalgebra::{Matrix3, Vector3};
+
+use crate::error::{require_non_negative, require_positive, ParameterError};
+
+/// Number of state variables of one robot.
+pub const STATE_LEN: usize = 10;
+
+pub type State = [f64; STATE_LEN];
+
+/// A rectangle of the floor with its own friction coefficient (a wet or dusty patch).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FrictionPatch {
+    pub x_min: f64,
+    pub x_max: f64,
+    pub y_min: f64,
+    pub y_max: f64,
+    pub mu: f64,
+}
+
+/// The friction-limited tyre contact of the slip model.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Traction {
+    /// Terrain friction coefficient μ outside any patch.
+    pub mu: f64,
+    pub patch: Option<FrictionPatch>,
+    /// Share of the robot's weight carried by the two drive wheels (the rest by casters).
+    pub drive_load_fraction: f64,
+    /// A contact whose slip speed is below this (m/s) may stick (Karnopp's band).
+    pub stick_speed: f64,
+    /// Rate (1/s) at which a sticking contact's residual slip speed is driven to zero.
+    pub stick_rate: f64,
+}
+
+impl Default for Traction {
+    fn default() -> Self {
+        Self { mu: 0.8, patch: None, drive_load_fraction: 0.8, stick_speed: 1e-3, stick_rate: 200.0 }
+    }
+}
+
+/// The true robot's parameters, SI units.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PlantParams {
+    pub mass: f64,
+    /// Yaw inertia about the axle midpoint, kg·m²; must exceed m d² (inertia about the COM > 0).
+    pub inertia: f64,
+    pub wheel_radius: f64,
+    pub half_track: f64,
+    /// a: point C ahead of the axle midpoint, m.
+    pub offset: f64,
+    /// d: centre of mass ahead of the axle midpoint, m.
+    pub com_offset: f64,
+    /// Viscous friction [N per m/s, N·m per rad/s] on [u, ω].
+    pub viscous: [f64; 2],
+    /// Rolling-resistance coefficient c_rr: Coulomb friction c_rr m g (force) and c_rr m g L (moment).
+    pub rolling_resistance: f64,
+    pub gravity: f64,
+    /// Speed scale of the smooth Coulomb term tanh(v / smoothing).
+    pub coulomb_smoothing: f64,
+    /// Each commanded wheel torque is clipped to ±torque_limit (the actuator's saturation).
+    pub torque_limit: f64,
+    /// J: spin inertia of one wheel, kg·m² (0 allowed only without slip).
+    pub wheel_inertia: f64,
+    pub traction: Option<Traction>,
+}
+
+impl Default for PlantParams {
+    /// Contract v1's case A plant (spec section 4), rolling without slip.
+    fn default() -> Self {
+        Self {
+            mass: 10.0,
+            inertia: 0.56,
+            wheel_radius: 0.06,
+            half_track: 0.3,
+            offset: 0.05,
+            com_offset: 0.05,
+            viscous: [0.5, 0.1],
+            rolling_resistance: 0.015,
+            gravity: 9.81,
+            coulomb_smoothing: 0.01,
+            torque_limit: 10.0,
+            wheel_inertia: 0.0,
+            traction: None,
+        }
+    }
+}
+
+impl PlantParams {
+    pub fn validate(&self) -> Result<(), ParameterError> {
+        require_positive("mass", self.mass)?;
+        require_positive("inertia", self.inertia)?;
+        require_positive("wheel_radius", self.wheel_radius)?;
+        require_positive("half_track", self.half_track)?;
+        require_non_negative("offset", self.offset)?;
+        require_non_negative("com_offset", self.com_offset)?;
+        require_non_negative("viscous[v]", self.viscous[0])?;
+        require_non_negative("viscous[omega]", self.viscous[1])?;
+        require_non_negative("rolling_resistance", self.rolling_resistance)?;
+        require_non_negative("gravity", self.gravity)?;
+        require_positive("coulomb_smoothing", self.coulomb_smoothing)?;
+        require_positive("torque_limit", self.torque_limit)?;
+        require_non_negative("wheel_inertia", self.wheel_inertia)?;
+        if self.inertia <= self.mass * self.com_offset * self.com_offset {
+            return Err(ParameterError::new(
+                "inertia",
+                format!("must exceed m d² = {} (inertia about the centre of mass must be positive)",
+                    self.mass * self.com_offset * self.com_offset),
+            ));
+        }
+        if let Some(t) = &self.traction {
+            require_positive("wheel_inertia", self.wheel_inertia)
+                .map_err(|_| ParameterError::new("wheel_inertia", "must be > 0 with the slip model (a slipping wheel spins freely)"))?;
+            require_positive("mu", t.mu)?;
+            require_positive("drive_load_fraction", t.drive_load_fraction)?;
+            if t.drive_load_fraction > 1.0 {
+                return Err(ParameterError::new("drive_load_fraction", "must be <= 1"));
+            }
+            require_positive("stick_speed", t.stick_speed)?;
+            require_positive("stick_rate", t.stick_rate)?;
+            if let Some(p) = &t.patch {
+                require_positive("patch.mu", p.mu)?;
+                if !(p.x_min < p.x_max && p.y_min < p.y_max) {
+                    return Err(ParameterError::new("patch", "needs x_min < x_max and y_min < y_max"));
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// Friction on [u, ω] of contract v1: viscous plus smooth Coulomb (rolling resistance).
+    fn friction(&self, u: f64, omega: f64) -> (f64, f64) {
+        let weight = self.rolling_resistance * self.mass * self.gravity;
+        let s = self.coulomb_smoothing;
+        (
+            self.viscous[0] * u + weight * (u / s).tanh(),
+            self.viscous[1] * omega + weight * self.half_track * (omega / s).tanh(),
+        )
+    }
+}
+
+/// Constant matrices of the slip model, precomputed once per parameter set.
+#[derive(Debug, Clone, Copy)]
+struct SlipModel {
+    /// Rows of the contact Jacobian A (slip velocities s = A z, z = [u, w, ω, ω_R, ω_L]).
+    contact: [[f64; 5]; 3],
+    /// M⁻¹ of the generalised mass matrix (body block 3×3, wheel block diag(J, J)).
+    mass_inverse: [[f64; 5]; 5],
+    /// A M⁻¹ Aᵀ, the contacts' inverse effective mass.
+    delassus: Matrix3<f64>,
+}
+
+impl SlipModel {
+    fn new(p: &PlantParams) -> Self {
+        let (m, i, d, r, l, j) = (p.mass, p.inertia, p.com_offset, p.wheel_radius, p.half_track, p.wheel_inertia);
+        let contact = [[1.0, 0.0, l, -r, 0.0], [1.0, 0.0, -l, 0.0, -r], [0.0, 1.0, 0.0, 0.0, 0.0]];
+        // [[m, m d], [m d, I]] inverse for the (w, ω) block; det = m (I − m d²) > 0 by validation.
+        let det = m * i - m * m * d * d;
+        let mut mass_inverse = [[0.0; 5]; 5];
+        mass_inverse[0][0] = 1.0 / m;
+        mass_inverse[1][1] = i / det;
+        mass_inverse[1][2] = -m * d / det;
+        mass_inverse[2][1] = -m * d / det;
+        mass_inverse[2][2] = m / det;
+        mass_inverse[3][3] = 1.0 / j;
+        mass_inverse[4][4] = 1.0 / j;
+        let mut delassus = Matrix3::zeros();
+        for a in 0..3 {
+            for b in 0..3 {
+                let mut sum = 0.0;
+                for k in 0..5 {
+                    for n in 0..5 {
+                        sum += contact[a][k] * mass_inverse[k][n] * contact[b][n];
+                    }
+                }
+                delassus[(a, b)] = sum;
+            }
+        }
+        Self { contact, mass_inverse, delassus }
+    }
+
+    fn apply_inverse(&self, f: &[f64; 5]) -> [f64; 5] {
+        let mut out = [0.0; 5];
+        for (k, row) in self.mass_inverse.iter().enumerate() {
+            out[k] = row.iter().zip(f).map(|(a, b)| a * b).sum();
+        }
+        out
+    }
+}
+
+/// N robots with one parameter set, stepped together.
+#[derive(Debug, Clone)]
+pub struct Plant {
+    params: PlantParams,
+    slip: Option<SlipModel>,
+    states: Vec<State>,
+    /// Forward acceleration of P in the body frame (u̇ − ω w) at the end of the last step, m/s².
+    forward_acceleration: Vec<f64>,
+    /// Which contacts slid at the end of the last step: [right, left, lateral] (all false when rolling).
+    sliding: Vec<[bool; 3]>,
+    time: f64,
+}
+
+impl Plant {
+    /// N robots at rest with point C at `poses_c[i]` = [x_C, y_C, θ].
+    pub fn new(params: PlantParams, poses_c: &[[f64; 3]]) -> Result<Self, ParameterError> {
+        params.validate()?;
+        if poses_c.is_empty() {
+            return Err(ParameterError::new("poses", "need at least one robot"));
+        }
+        let a = params.offset;
+        let states = poses_c
+            .iter()
+            .map(|q| {
+                let mut s = [0.0; STATE_LEN];
+                s[0] = q[0] - a * q[2].cos();
+                s[1] = q[1] - a * q[2].sin();
+                s[2] = q[2];
+                s
+            })
+            .collect::<Vec<_>>();
+        let n = states.len();
+        let slip = params.traction.map(|_| SlipModel::new(&params));
+        Ok(Self { params, slip, states, forward_acceleration: vec![0.0; n], sliding: vec![[false; 3]; n], time: 0.0 })
+    }
+
+    pub fn len(&self) -> usize {
+        self.states.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.states.is_empty()
+    }
+
+    pub fn params(&self) -> &PlantParams {
+        &self.params
+    }
+
+    pub fn time(&self) -> f64 {
+        self.time
+    }
+
+    /// Changes the parameters mid-run (e.g. a load put on the robot): velocities are kept.
+    pub fn set_params(&mut self, params: PlantParams) -> Result<(), ParameterError> {
+        params.validate()?;
+        if params.traction.is_some() != self.params.traction.is_some() {
+            return Err(ParameterError::new("traction", "cannot switch between the rolling and the slip model mid-run"));
+        }
+        self.slip = params.traction.map(|_| SlipModel::new(&params));
+        self.params = params;
+        Ok(())
+    }
+
+    pub fn states(&self) -> &[State] {
+        &self.states
+    }
+
+    pub fn set_states(&mut self, states: &[State]) -> Result<(), ParameterError> {
+        if states.len() != self.states.len() {
+            return Err(ParameterError::new("states", format!("has {} rows, the plant has {} robots", states.len(), self.states.len())));
+        }
+        if let Some(i) = states.iter().position(|s| s.iter().any(|x| !x.is_finite())) {
+            return Err(ParameterError::new("states", format!("row {i} is not finite")));
+        }
+        self.states.copy_from_slice(states);
+        Ok(())
+    }
+
+    pub fn forward_acceleration(&self) -> &[f64] {
+        &self.forward_acceleration
+    }
+
+    pub fn sliding(&self) -> &[[bool; 3]] {
+        &self.sliding
+    }
+
+    /// Pose of point C of robot i.
+    pub fn pose_c(&self, i: usize) -> [f64; 3] {
+        let s = &self.states[i];
+        let a = self.params.offset;
+        [s[0] + a * s[2].cos(), s[1] + a * s[2].sin(), s[2]]
+    }
+
+    /// Advances every robot by `duration` seconds holding `torques[i]` (clipped to the actuator limit)
+    /// plus `disturbance[i]` (wheel torques, N·m) constant, in `substeps` RK4 steps.
+    pub fn step(
+        &mut self,
+        torques: &[[f64; 2]],
+        disturbance: Option<&[[f64; 2]]>,
+        duration: f64,
+        substeps: usize,
+    ) -> Result<(), ParameterError> {
+        let n = self.states.len();
+        if torques.len() != n {
+            return Err(ParameterError::new("torques", format!("has {} rows, the plant has {n} robots", torques.len())));
+        }
+        if let Some(d) = disturbance {
+            if d.len() != n {
+                return Err(ParameterError::new("disturbance", format!("has {} rows, the plant has {n} robots", d.len())));
+            }
+        }
+        if !(duration.is_finite() && duration > 0.0) {
+            return Err(ParameterError::new("duration", format!("must be finite and > 0, got {duration}")));
+        }
+        if substeps == 0 {
+            return Err(ParameterError::new("substeps", "must be at least 1"));
+        }
+        if let Some(i) = torques.iter().position(|t| !(t[0].is_finite() && t[1].is_finite())) {
+            return Err(ParameterError::new("torques", format!("row {i} is not finite")));
+        }
+        let h = duration / substeps as f64;
+        let limit = self.params.torque_limit;
+        for i in 0..n {
+            let mut tau = [torques[i][0].clamp(-limit, limit), torques[i][1].clamp(-limit, limit)];
+            if let Some(d) = disturbance {
+                tau[0] += d[i][0];
+                tau[1] += d[i][1];
+            }
+            let mut s = self.states[i];
+            for _ in 0..substeps {
+                s = self.rk4(&s, tau, h);
+            }
+            let (ds, sliding) = self.derivative(&s, tau);
+            self.forward_acceleration[i] = ds[3] - s[5] * s[4];
+            self.sliding[i] = sliding;
+            self.states[i] = s;
+        }
+        self.time += duration;
+        Ok(())
+    }
+
+    fn rk4(&self, s: &State, tau: [f64; 2], h: f64) -> State {
+        let k1 = self.derivative(s, tau).0;
+        let k2 = self.derivative(&axpy(s, 0.5 * h, &k1), tau).0;
+        let k3 = self.derivative(&axpy(s, 0.5 * h, &k2), tau).0;
+        let k4 = self.derivative(&axpy(s, h, &k3), tau).0;
+        let mut out = *s;
+        for j in 0..STATE_LEN {
+            out[j] += h / 6.0 * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j]);
+        }
+        out
+    }
+
+    /// ṡ for wheel torques `tau` (already clipped and disturbed), and which contacts slide.
+    pub fn derivative(&self, s: &State, tau: [f64; 2]) -> (State, [bool; 3]) {
+        let p = &self.params;
+        let (theta, u, w, omega) = (s[2], s[3], s[4], s[5]);
+        let (sin, cos) = theta.sin_cos();
+        let (m, d, r, l) = (p.mass, p.com_offset, p.wheel_radius, p.half_track);
+        let (f_v, f_w) = p.friction(u, omega);
+        let mut ds = [0.0; STATE_LEN];
+        ds[0] = u * cos - w * sin;
+        ds[1] = u * sin + w * cos;
+        ds[2] = omega;
+        ds[6] = s[8];
+        ds[7] = s[9];
+        let (slip, traction) = match (&self.slip, &p.traction) {
+            (Some(slip), Some(traction)) => (slip, traction),
+            _ => {
+                // Rolling: the reduced dynamics of spec section 1, the wheels' spin inertia folded in.
+                let j = p.wheel_inertia;
+                let mass = m + 2.0 * j / (r * r);
+                let inertia = p.inertia + 2.0 * j * l * l / (r * r);
+                let u_dot = ((tau[0] + tau[1]) / r + m * d * omega * omega - f_v) / mass;
+                let omega_dot = (l * (tau[0] - tau[1]) / r - m * d * omega * u - f_w) / inertia;
+                ds[3] = u_dot;
+                ds[5] = omega_dot;
+                ds[8] = (u_dot + l * omega_dot) / r;
+                ds[9] = (u_dot - l * omega_dot) / r;
+                return (ds, [false; 3]);
+            }
+        };
+        // Slip: generalised velocities z = [u, w, ω, ω_R, ω_L] and forces without the contacts.
+        let z = [u, w, omega, s[8], s[9]];
+        let free = [
+            m * omega * w + m * d * omega * omega - f_v,
+            -m * omega * u,
+            -m * d * omega * u - f_w,
+            tau[0],
+            tau[1],
+        ];
+        let slip_speed: [f64; 3] = std::array::from_fn(|c| dot5(&slip.contact[c], &z));
+        let mu_at = |side: f64| -> f64 {
+            // wheel contact point: right wheel at −L along the body's y axis, left at +L
+            let x = s[0] - side * l * sin;
+            let y = s[1] + side * l * cos;
+            match traction.patch {
+                Some(pa) if x >= pa.x_min && x <= pa.x_max && y >= pa.y_min && y <= pa.y_max => pa.mu,
+                _ => traction.mu,
+            }
+        };
+        let wheel_load = 0.5 * traction.drive_load_fraction * m * p.gravity;
+        let (mu_r, mu_l) = (mu_at(-1.0), mu_at(1.0));
+        let limit = [mu_r * wheel_load, mu_l * wheel_load, (mu_r + mu_l) * wheel_load];
+        let mut sliding: [bool; 3] = std::array::from_fn(|c| slip_speed[c].abs() > traction.stick_speed);
+        let mut force: [f64; 3] = std::array::from_fn(|c| if sliding[c] { -limit[c] * slip_speed[c].signum() } else { 0.0 });
+        let free_accel = slip.apply_inverse(&free);
+        // At most one contact changes from sticking to sliding per pass, so three passes settle it.
+        for _ in 0..3 {
+            if sliding.iter().all(|&x| x) {
+                break;
+            }
+            let mut system = Matrix3::identity();
+            let mut rhs = Vector3::zeros();
+            for c in 0..3 {
+                if sliding[c] {
+                    rhs[c] = force[c];
+                    continue;
+                }
+                // sticking: A_c ż = −k s_c, with ż = M⁻¹(free + Aᵀ f)
+                for b in 0..3 {
+                    system[(c, b)] = slip.delassus[(c, b)];
+                }
+                rhs[c] = -traction.stick_rate * slip_speed[c] - dot5(&slip.contact[c], &free_accel);
+            }
+            let solved = match system.lu().solve(&rhs) {
+                Some(f) => f,
+                None => break,
+            };
+            let mut worst: Option<(usize, f64)> = None;
+            for c in 0..3 {
+                force[c] = solved[c];
+                if !sliding[c] {
+                    let ratio = solved[c].abs() / limit[c];
+                    if ratio > 1.0 && worst.is_none_or(|(_, r)| ratio > r) {
+                        worst = Some((c, ratio));
+                    }
+                }
+            }
+            match worst {
+                None => break,
+                Some((c, _)) => {
+                    // the contact cannot hold: it slides with the friction force in the direction it needed
+                    sliding[c] = true;
+                    force[c] = limit[c] * solved[c].signum();
+                }
+            }
+        }
+        let mut total = free;
+        for c in 0..3 {
+            for k in 0..5 {
+                total[k] += slip.contact[c][k] * force[c];
+            }
+        }
+        let z_dot = slip.apply_inverse(&total);
+        ds[3] = z_dot[0];
+        ds[4] = z_dot[1];
+        ds[5] = z_dot[2];
+        ds[8] = z_dot[3];
+        ds[9] = z_dot[4];
+        (ds, sliding)
+    }
+
+    /// Kinetic energy of robot i (body plus wheel spin), J.
+    pub fn kinetic_energy(&self, i: usize) -> f64 {
+        let p = &self.params;
+        let s = &self.states[i];
+        let (u, w, omega) = (s[3], s[4], s[5]);
+        let i_c = p.inertia - p.mass * p.com_offset * p.com_offset;
+        let com_lateral = w + p.com_offset * omega;
+        0.5 * p.mass * (u * u + com_lateral * com_lateral) + 0.5 * i_c * omega * omega
+            + 0.5 * p.wheel_inertia * (s[8] * s[8] + s[9] * s[9])
+    }
+}
+
+fn axpy(s: &State, h: f64, k: &State) -> State {
+    std::array::from_fn(|j| s[j] + h * k[j])
+}
+
+fn dot5(a: &[f64; 5], b: &[f64; 5]) -> f64 {
+    a.iter().zip(b).map(|(x, y)| x * y).sum()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn frictionless() -> PlantParams {
+        PlantParams { viscous: [0.0, 0.0], rolling_resistance: 0.0, ..PlantParams::default() }
+    }
+
+    #[test]
+    fn spinning_in_place_is_pushed_forward_by_the_centrifugal_term() {
+        let mut plant = Plant::new(frictionless(), &[[0.0, 0.0, 0.0]]).unwrap();
+        let mut s = plant.states()[0];
+        s[5] = 2.0;
+        plant.set_states(&[s]).unwrap();
+        let (ds, _) = plant.derivative(&s, [0.0, 0.0]);
+        assert!((ds[3] - 0.05 * 4.0).abs() < 1e-12, "u̇ = d ω² = {}", ds[3]);
+    }
+
+    #[test]
+    fn without_friction_or_torque_energy_is_conserved() {
+        for traction in [None, Some(Traction { mu: 1e6, ..Traction::default() })] {
+            let params = PlantParams { wheel_inertia: 0.002, traction, ..frictionless() };
+            let mut plant = Plant::new(params, &[[0.0, 0.0, 0.3]]).unwrap();
+            let mut s = plant.states()[0];
+            s[3] = 0.4;
+            s[5] = 1.2;
+            s[8] = (s[3] + 0.3 * s[5]) / 0.06;
+            s[9] = (s[3] - 0.3 * s[5]) / 0.06;
+            plant.set_states(&[s]).unwrap();
+            let e0 = plant.kinetic_energy(0);
+            for _ in 0..1000 {
+                plant.step(&[[0.0, 0.0]], None, 1e-3, 10).unwrap();
+            }
+            let e1 = plant.kinetic_energy(0);
+            assert!((e1 - e0).abs() < 1e-6 * e0, "traction {traction:?}: {e0} -> {e1}");
+        }
+    }
+
+    #[test]
+    fn slip_model_reduces_to_rolling_when_friction_is_high() {
+        let rolling = PlantParams { wheel_inertia: 0.002, ..PlantParams::default() };
+        let sticky = PlantParams { traction: Some(Traction { mu: 1e4, ..Traction::default() }), ..rolling };
+        let mut a = Plant::new(rolling, &[[1.0, 2.0, 0.5]]).unwrap();
+        let mut b = Plant::new(sticky, &[[1.0, 2.0, 0.5]]).unwrap();
+        for k in 0..2000 {
+            let t = k as f64 * 1e-3;
+            let tau = [[3.0 + (5.0 * t).sin(), 1.0 - 2.0 * (3.0 * t).cos()]];
+            a.step(&tau, None, 1e-3, 10).unwrap();
+            b.step(&tau, None, 1e-3, 10).unwrap();
+        }
+        for j in 0..STATE_LEN {
+            assert!((a.states()[0][j] - b.states()[0][j]).abs() < 1e-8, "state {j}: {:?} vs {:?}", a.states()[0], b.states()[0]);
+        }
+    }
+
+    #[test]
+    fn low_friction_makes_a_hard_push_spin_the_wheels() {
+        let params = PlantParams {
+            wheel_inertia: 0.002,
+            traction: Some(Traction { mu: 0.05, ..Traction::default() }),
+            ..PlantParams::default()
+        };
+        let mut plant = Plant::new(params, &[[0.0, 0.0, 0.0]]).unwrap();
+        for _ in 0..200 {
+            plant.step(&[[10.0, 10.0]], None, 1e-3, 10).unwrap();
+        }
+        let s = plant.states()[0];
+        let ground = s[3];
+        let wheel = 0.06 * s[8];
+        assert!(wheel > 2.0 * ground, "wheel surface speed {wheel} vs ground {ground}");
+        assert!(plant.sliding()[0][0] && plant.sliding()[0][1]);
+        // friction-limited acceleration: μ N / m per wheel pair, less rolling resistance
+        assert!(ground <= 0.2 * 0.05 * 0.8 * 9.81 + 1e-9);
+    }
+
+    #[test]
+    fn torque_is_saturated_by_the_actuator() {
+        let mut a = Plant::new(PlantParams::default(), &[[0.0, 0.0, 0.0]]).unwrap();
+        let mut b = a.clone();
+        a.step(&[[10.0, 10.0]], None, 1e-2, 100).unwrap();
+        b.step(&[[50.0, 50.0]], None, 1e-2, 100).unwrap();
+        assert_eq!(a.states()[0], b.states()[0]);
+    }
+
+    #[test]
+    fn rejects_bad_parameters_and_inputs() {
+        let bad = PlantParams { inertia: 0.01, ..PlantParams::default() };
+        assert_eq!(Plant::new(bad, &[[0.0; 3]]).unwrap_err().argument, "inertia");
+        let no_wheel = PlantParams { traction: Some(Traction::default()), ..PlantParams::default() };
+        assert_eq!(Plant::new(no_wheel, &[[0.0; 3]]).unwrap_err().argument, "wheel_inertia");
+        let mut plant = Plant::new(PlantParams::default(), &[[0.0; 3]]).unwrap();
+        assert_eq!(plant.step(&[[f64::NAN, 0.0]], None, 1e-3, 1).unwrap_err().argument, "torques");
+        assert_eq!(plant.step(&[[0.0, 0.0]; 2], None, 1e-3, 1).unwrap_err().argument, "torques");
+    }
+}

@@ -1,0 +1,201 @@
+//! `afdsc._core.Plant`: the simulated true robots (rust/src/plant.rs) for Python. `afdsc.sim.plant` wraps
+//! it with a frozen dataclass of parameters; this layer only converts arrays and keyword arguments.
+
+use numpy::{IntoPyArray, PyArray1, PyArray2};
+use pyo3::prelude::*;
+
+use super::arrays::{matrix, rows};
+use crate::error::ParameterError;
+use crate::plant::{self, FrictionPatch, PlantParams, Traction, STATE_LEN};
+
+pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_class::<Plant>()?;
+    Ok(())
+}
+
+/// N simulated robots with one parameter set, integrated by RK4 with zero-order-held wheel torques.
+#[pyclass(module = "afdsc", skip_from_py_object)]
+pub struct Plant {
+    inner: plant::Plant,
+}
+
+#[allow(clippy::too_many_arguments)]
+fn params_from(
+    mass: f64,
+    inertia: f64,
+    wheel_radius: f64,
+    half_track: f64,
+    offset: f64,
+    com_offset: f64,
+    viscous: [f64; 2],
+    rolling_resistance: f64,
+    gravity: f64,
+    coulomb_smoothing: f64,
+    torque_limit: f64,
+    wheel_inertia: f64,
+    mu: Option<f64>,
+    patch: Option<[f64; 5]>,
+    drive_load_fraction: f64,
+    stick_speed: f64,
+    stick_rate: f64,
+) -> PyResult<PlantParams> {
+    let traction = match mu {
+        None => {
+            if patch.is_some() {
+                return Err(ParameterError::new("patch", "a friction patch needs the slip model (give mu)").into());
+            }
+            None
+        }
+        Some(mu) => Some(Traction {
+            mu,
+            patch: patch.map(|p| FrictionPatch { x_min: p[0], x_max: p[1], y_min: p[2], y_max: p[3], mu: p[4] }),
+            drive_load_fraction,
+            stick_speed,
+            stick_rate,
+        }),
+    };
+    let params = PlantParams {
+        mass,
+        inertia,
+        wheel_radius,
+        half_track,
+        offset,
+        com_offset,
+        viscous,
+        rolling_resistance,
+        gravity,
+        coulomb_smoothing,
+        torque_limit,
+        wheel_inertia,
+        traction,
+    };
+    params.validate()?;
+    Ok(params)
+}
+
+fn array2<'py>(py: Python<'py>, flat: Vec<f64>, cols: usize) -> Bound<'py, PyArray2<f64>> {
+    let n = flat.len() / cols;
+    numpy::ndarray::Array2::from_shape_vec((n, cols), flat).expect("rows x cols").into_pyarray(py)
+}
+
+#[pymethods]
+impl Plant {
+    /// `poses`: (N, 3) initial poses of point C; every robot starts at rest. `mu=None` is the rolling
+    /// (no-slip) model; a number turns on the slip model with that terrain friction coefficient, and
+    /// `patch=(x_min, x_max, y_min, y_max, mu_patch)` adds a rectangle of other friction.
+    #[new]
+    #[pyo3(signature = (poses, *, mass, inertia, wheel_radius, half_track, offset, com_offset, viscous, rolling_resistance,
+        gravity, coulomb_smoothing, torque_limit, wheel_inertia, mu=None, patch=None, drive_load_fraction=0.8,
+        stick_speed=1e-3, stick_rate=200.0))]
+    #[allow(clippy::too_many_arguments)]
+    fn new(
+        poses: &Bound<'_, PyAny>,
+        mass: f64,
+        inertia: f64,
+        wheel_radius: f64,
+        half_track: f64,
+        offset: f64,
+        com_offset: f64,
+        viscous: [f64; 2],
+        rolling_resistance: f64,
+        gravity: f64,
+        coulomb_smoothing: f64,
+        torque_limit: f64,
+        wheel_inertia: f64,
+        mu: Option<f64>,
+        patch: Option<[f64; 5]>,
+        drive_load_fraction: f64,
+        stick_speed: f64,
+        stick_rate: f64,
+    ) -> PyResult<Self> {
+        let params = params_from(mass, inertia, wheel_radius, half_track, offset, com_offset, viscous, rolling_resistance,
+            gravity, coulomb_smoothing, torque_limit, wheel_inertia, mu, patch, drive_load_fraction, stick_speed, stick_rate)?;
+        let n = poses.len()?;
+        let poses = matrix("poses", poses, n, 3)?;
+        Ok(Self { inner: plant::Plant::new(params, rows::<3>(&poses))? })
+    }
+
+    /// Changes mass and inertia mid-run (a load put on or taken off); velocities are kept.
+    fn set_mass(&mut self, mass: f64, inertia: f64) -> PyResult<()> {
+        let params = PlantParams { mass, inertia, ..*self.inner.params() };
+        Ok(self.inner.set_params(params)?)
+    }
+
+    /// Advances every robot by `duration` s holding `torques` (N, 2) [τ_right, τ_left] (clipped to the
+    /// actuator's limit) plus `disturbance` (N, 2) wheel torques, by RK4 steps of at most `substep` s.
+    #[pyo3(signature = (torques, duration, disturbance=None, substep=1e-4))]
+    fn step(
+        &mut self,
+        py: Python<'_>,
+        torques: &Bound<'_, PyAny>,
+        duration: f64,
+        disturbance: Option<&Bound<'_, PyAny>>,
+        substep: f64,
+    ) -> PyResult<()> {
+        if !(substep.is_finite() && substep > 0.0) {
+            return Err(ParameterError::new("substep", format!("must be finite and > 0, got {substep}")).into());
+        }
+        let n = self.inner.len();
+        let torques = matrix("torques", torques, n, 2)?;
+        let disturbance = disturbance.map(|d| matrix("disturbance", d, n, 2)).transpose()?;
+        let substeps = ((duration / substep) - 1e-9).ceil().max(1.0) as usize;
+        let t = rows::<2>(&torques);
+        let d = disturbance.as_ref().map(rows::<2>);
+        let inner = &mut self.inner;
+        py.detach(|| inner.step(t, d, duration, substeps))?;
+        Ok(())
+    }
+
+    /// (N, 10) state: X, Y, θ, u, w, ω, φ_R, φ_L, ω_R, ω_L (axle midpoint, body-frame velocities, wheels).
+    #[getter]
+    fn states<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
+        array2(py, self.inner.states().iter().flatten().copied().collect(), STATE_LEN)
+    }
+
+    fn set_states(&mut self, states: &Bound<'_, PyAny>) -> PyResult<()> {
+        let n = self.inner.len();
+        let states = matrix("states", states, n, STATE_LEN)?;
+        Ok(self.inner.set_states(rows::<STATE_LEN>(&states))?)
+    }
+
+    /// (N, 3) true poses of point C.
+    #[getter]
+    fn poses<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
+        let flat = (0..self.inner.len()).flat_map(|i| self.inner.pose_c(i)).collect();
+        array2(py, flat, 3)
+    }
+
+    /// (N,) forward acceleration of the axle midpoint in the body frame at the end of the last step, m/s².
+    #[getter]
+    fn forward_acceleration<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        PyArray1::from_slice(py, self.inner.forward_acceleration())
+    }
+
+    /// (N, 3) bool: whether the right wheel, the left wheel and the lateral contact slid at the end of the last step.
+    #[getter]
+    fn sliding<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<bool>> {
+        let flat: Vec<bool> = self.inner.sliding().iter().flatten().copied().collect();
+        numpy::ndarray::Array2::from_shape_vec((self.inner.len(), 3), flat).expect("n x 3").into_pyarray(py)
+    }
+
+    /// (N,) kinetic energy, J.
+    #[getter]
+    fn kinetic_energy<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        let e: Vec<f64> = (0..self.inner.len()).map(|i| self.inner.kinetic_energy(i)).collect();
+        PyArray1::from_vec(py, e)
+    }
+
+    #[getter]
+    fn time(&self) -> f64 {
+        self.inner.time()
+    }
+
+    fn __len__(&self) -> usize {
+        self.inner.len()
+    }
+
+    fn __repr__(&self) -> String {
+        let p = self.inner.params();
+        format!("Plant(n={}, mass={}, inertia={}, slip={})", self.inner.len(), p.mass, p.inertia, p.traction.is_some())
+    }
+}
