@@ -29,7 +29,17 @@ def _version() -> str:
 
 
 # (name, help, add_arguments, run); each verb's functions live beside the code they drive.
-_VERBS: List["tuple[str, str, Callable[[argparse.ArgumentParser], None], Verb]"] = []
+_VERBS: List["tuple[str, str, Callable[[argparse.ArgumentParser], None], Verb]"] = [
+    ("simulate", "run a simulation scenario of the paper's study (contract v1) and write metrics.json + plots",
+     lambda parser: _simulate().add_arguments(parser), lambda args: _simulate().run_command(args)),
+]
+
+
+def _simulate():
+    # imported when the verb runs, so that `afdsc --help` does not load NumPy and the plant
+    from afdsc.sim import scenarios
+
+    return scenarios
 
 
 def main(argv: Optional[List[str]] = None) -> int:

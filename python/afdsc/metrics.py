@@ -1,0 +1,108 @@
+"""Tracking metrics of benchmark contract v1 (spec section 4), computed on the TRUE pose of point C.
+
+Over the window t ∈ [start, end] (default [2, 20] s): RMS and max of |e_x|, |e_y|, |e_θ|; peak |τ|;
+effort ∫‖τ‖² dt; chattering = mean |Δτ| per control period (over both wheels). The settling time is the
+first t after which ‖(e_x, e_y)‖ stays below the radius (1 cm) for the rest of the run, counted from
+t = 0 (a window starting at 2 s would hide it); ``None`` when the error never stays inside.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Dict, List, Optional, Sequence
+
+import numpy as np
+
+from afdsc.references import wrap_angle
+
+AXES = ("x", "y", "theta")
+
+
+@dataclass(frozen=True)
+class MetricWindow:
+    start: float = 2.0
+    end: float = 20.0
+    settle_radius: float = 0.01
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.start) and self.start >= 0):
+            raise ValueError(f"start: must be finite and >= 0, got {self.start}")
+        if not self.end > self.start:
+            raise ValueError(f"end: must exceed start = {self.start}, got {self.end}")
+        if not self.settle_radius > 0:
+            raise ValueError(f"settle_radius: must be > 0, got {self.settle_radius}")
+
+
+CONTRACT_V1 = MetricWindow()
+
+
+def tracking_errors(pose: np.ndarray, ref_pose: np.ndarray) -> np.ndarray:
+    """e = q − q_d with the heading wrapped; any leading shape, last axis 3."""
+    error = np.asarray(pose, dtype=float) - np.asarray(ref_pose, dtype=float)
+    error[..., 2] = wrap_angle(error[..., 2])
+    return error
+
+
+def settling_time(t: np.ndarray, error: np.ndarray, radius: float) -> Optional[float]:
+    """First time after which ‖(e_x, e_y)‖ < radius holds to the end; None if it does not hold at the end."""
+    outside = np.hypot(error[:, 0], error[:, 1]) >= radius
+    if outside[-1]:
+        return None
+    if not outside.any():
+        return float(t[0])
+    last_outside = int(np.nonzero(outside)[0][-1])
+    return float(t[last_outside + 1])
+
+
+def robot_metrics(t: np.ndarray, pose: np.ndarray, ref_pose: np.ndarray, torque: np.ndarray,
+                  window: MetricWindow = CONTRACT_V1) -> Dict[str, object]:
+    """Metrics of one robot. ``t`` (K,), ``pose``/``ref_pose`` (K, 3) sampled at t, ``torque`` (K, 2) the
+    torque applied over [t_k, t_k + Ts) (the last row may be unused)."""
+    t = np.asarray(t, dtype=float)
+    error = tracking_errors(pose, ref_pose)
+    torque = np.asarray(torque, dtype=float)
+    if not (len(t) == len(error) == len(torque)):
+        raise ValueError(f"t, pose and torque: need the same number of samples, got {len(t)}, {len(error)}, {len(torque)}")
+    inside = (t >= window.start - 1e-9) & (t <= window.end + 1e-9)
+    if inside.sum() < 2:
+        raise ValueError(f"window: fewer than 2 samples in [{window.start}, {window.end}] s")
+    abs_error = np.abs(error[inside])
+    dt = float(np.median(np.diff(t)))
+    tau = torque[inside]
+    delta = np.abs(np.diff(tau, axis=0))
+    finite = bool(np.all(np.isfinite(error)))
+    return {
+        "max_error": {axis: float(abs_error[:, i].max()) for i, axis in enumerate(AXES)},
+        "rms_error": {axis: float(np.sqrt(np.mean(abs_error[:, i] ** 2))) for i, axis in enumerate(AXES)},
+        "settling_time_s": settling_time(t, error, window.settle_radius) if finite else None,
+        "peak_torque_nm": float(np.abs(tau).max()),
+        "peak_torque_whole_run_nm": float(np.abs(torque).max()),
+        "effort": float(np.sum(tau**2) * dt),
+        "chattering": float(delta.mean()),
+    }
+
+
+def _median(values: List[Optional[float]]) -> Optional[float]:
+    # a robot that never settles counts as settling at +inf, so the median is None only when most never settle
+    numbers = [math.inf if v is None else float(v) for v in values]
+    m = float(np.median(numbers))
+    return None if math.isinf(m) or math.isnan(m) else m
+
+
+def median_metrics(per_seed: Sequence[Dict[str, object]]) -> Dict[str, object]:
+    """Median over robots (seeds) of each metric, in the same nested shape."""
+    if not per_seed:
+        raise ValueError("per_seed: need at least one robot's metrics")
+    out: Dict[str, object] = {}
+    for key, value in per_seed[0].items():
+        if key in ("seed",):
+            continue
+        if isinstance(value, dict):
+            out[key] = {k: _median([m[key][k] for m in per_seed]) for k in value}
+        elif value is None or isinstance(value, (int, float)):
+            out[key] = _median([m[key] for m in per_seed])
+    return out
+
+
+__all__ = ["AXES", "CONTRACT_V1", "MetricWindow", "median_metrics", "robot_metrics", "settling_time", "tracking_errors"]

@@ -1,0 +1,247 @@
+"""The simulated TRUE robot: its own parameters (never the controller's model) and the Rust integrator.
+
+:class:`PlantConfig` is contract v1's plant by default (spec section 4): reduced dynamics of spec
+section 1, viscous + smooth Coulomb friction, ±10 N·m actuators, no slip. ``traction=Traction(mu=...)``
+turns on the wheel-slip model (friction-limited tyre forces, Karnopp stick/slip, see rust/src/plant.rs).
+:class:`Plant` steps N robots at once (RK4 at 0.1 ms inside Rust, torques held over each call).
+:class:`SingleRobotPlant` is the one-robot adapter with the :class:`EmulatedPlant` interface that the
+STM32 emulator drives.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+from typing import Optional, Sequence, Tuple
+
+import numpy as np
+
+from afdsc import _core
+
+try:  # Python 3.8 has typing.Protocol
+    from typing import Protocol
+except ImportError:  # pragma: no cover
+    Protocol = object  # type: ignore
+
+#: Plant integration step of contract v1, s.
+PLANT_SUBSTEP = 1e-4
+
+# Column indices of the plant state (see rust/src/plant.rs).
+X, Y, THETA, U, W, OMEGA, PHI_R, PHI_L, OMEGA_R, OMEGA_L = range(10)
+
+
+@dataclass(frozen=True)
+class FrictionPatch:
+    """A rectangle of floor with friction coefficient ``mu`` (a wet or dusty patch)."""
+
+    x_min: float
+    x_max: float
+    y_min: float
+    y_max: float
+    mu: float
+
+    def __post_init__(self) -> None:
+        if not (self.x_min < self.x_max and self.y_min < self.y_max):
+            raise ValueError("patch: needs x_min < x_max and y_min < y_max")
+        if not self.mu > 0:
+            raise ValueError(f"patch.mu: must be > 0, got {self.mu}")
+
+
+@dataclass(frozen=True)
+class Traction:
+    """Friction-limited tyre contact. ``mu``: terrain friction coefficient; ``drive_load_fraction``: share
+    of the weight on the two drive wheels; Karnopp's stick band ``stick_speed`` (m/s) and the rate
+    ``stick_rate`` (1/s) at which a sticking contact's residual slip is removed."""
+
+    mu: float = 0.8
+    patch: Optional[FrictionPatch] = None
+    drive_load_fraction: float = 0.8
+    stick_speed: float = 1e-3
+    stick_rate: float = 200.0
+
+    def __post_init__(self) -> None:
+        if not self.mu > 0:
+            raise ValueError(f"mu: must be > 0, got {self.mu}")
+        if not 0 < self.drive_load_fraction <= 1:
+            raise ValueError(f"drive_load_fraction: must be in (0, 1], got {self.drive_load_fraction}")
+        if not (self.stick_speed > 0 and self.stick_rate > 0):
+            raise ValueError("stick_speed, stick_rate: must be > 0")
+
+
+@dataclass(frozen=True)
+class PlantConfig:
+    """The true robot. ``inertia=None`` is contract v1's I = 0.56 · m / 10."""
+
+    mass: float = 10.0
+    inertia: Optional[float] = None
+    wheel_radius: float = 0.06
+    half_track: float = 0.3
+    offset: float = 0.05
+    com_offset: float = 0.05
+    viscous: Tuple[float, float] = (0.5, 0.1)
+    rolling_resistance: float = 0.015
+    gravity: float = 9.81
+    coulomb_smoothing: float = 0.01
+    torque_limit: float = 10.0
+    wheel_inertia: float = 0.0
+    traction: Optional[Traction] = None
+
+    def __post_init__(self) -> None:
+        for name in ("mass", "wheel_radius", "half_track", "torque_limit", "coulomb_smoothing"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value > 0):
+                raise ValueError(f"{name}: must be finite and > 0, got {value}")
+        for name in ("offset", "com_offset", "rolling_resistance", "gravity", "wheel_inertia"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value >= 0):
+                raise ValueError(f"{name}: must be finite and >= 0, got {value}")
+        if len(self.viscous) != 2 or min(self.viscous) < 0:
+            raise ValueError(f"viscous: expected 2 values >= 0, got {self.viscous}")
+        if self.inertia is not None and not self.inertia > self.mass * self.com_offset**2:
+            raise ValueError(f"inertia: must exceed m d² = {self.mass * self.com_offset**2}, got {self.inertia}")
+        if self.traction is not None and not self.wheel_inertia > 0:
+            raise ValueError("wheel_inertia: must be > 0 with the slip model (a slipping wheel spins freely)")
+
+    @property
+    def yaw_inertia(self) -> float:
+        return 0.56 * self.mass / 10.0 if self.inertia is None else self.inertia
+
+    def with_mass(self, mass: float) -> "PlantConfig":
+        """The same robot carrying another load; contract v1's inertia scaling unless inertia was given."""
+        return replace(self, mass=mass)
+
+    def core_kwargs(self) -> dict:
+        kwargs = dict(
+            mass=self.mass, inertia=self.yaw_inertia, wheel_radius=self.wheel_radius, half_track=self.half_track,
+            offset=self.offset, com_offset=self.com_offset, viscous=list(self.viscous),
+            rolling_resistance=self.rolling_resistance, gravity=self.gravity, coulomb_smoothing=self.coulomb_smoothing,
+            torque_limit=self.torque_limit, wheel_inertia=self.wheel_inertia,
+        )
+        if self.traction is not None:
+            t = self.traction
+            kwargs.update(mu=t.mu, drive_load_fraction=t.drive_load_fraction, stick_speed=t.stick_speed,
+                          stick_rate=t.stick_rate)
+            if t.patch is not None:
+                p = t.patch
+                kwargs["patch"] = [p.x_min, p.x_max, p.y_min, p.y_max, p.mu]
+        return kwargs
+
+
+def contract_v1(case: str = "A") -> PlantConfig:
+    """Contract v1's plant for case "A" (10 kg), "B" (30 kg) or "B50" (50 kg; its disturbance is the scenario's)."""
+    masses = {"A": 10.0, "B": 30.0, "B50": 50.0}
+    try:
+        return PlantConfig(mass=masses[case])
+    except KeyError:
+        raise ValueError(f"case: expected one of {sorted(masses)}, got {case!r}") from None
+
+
+class Plant:
+    """N true robots integrated together. Torques are [τ_right, τ_left] per robot, held over each step."""
+
+    def __init__(self, config: PlantConfig, poses: np.ndarray, substep: float = PLANT_SUBSTEP):
+        poses = np.atleast_2d(np.asarray(poses, dtype=float))
+        self.config = config
+        self.substep = substep
+        self._core = _core.Plant(np.ascontiguousarray(poses), **config.core_kwargs())
+
+    def __len__(self) -> int:
+        return len(self._core)
+
+    def step(self, torques: np.ndarray, duration: float, disturbance: Optional[np.ndarray] = None) -> None:
+        self._core.step(torques, duration, disturbance, self.substep)
+
+    def set_config(self, config: PlantConfig) -> None:
+        """Mid-run change of mass/inertia (the load step); other parameters must stay."""
+        if replace(config, mass=self.config.mass, inertia=self.config.inertia) != self.config:
+            raise ValueError("config: only mass and inertia can change mid-run")
+        self._core.set_mass(config.mass, config.yaw_inertia)
+        self.config = config
+
+    @property
+    def states(self) -> np.ndarray:
+        """(N, 10): X, Y, θ, u, w, ω, φ_R, φ_L, ω_R, ω_L."""
+        return self._core.states
+
+    def set_states(self, states: np.ndarray) -> None:
+        self._core.set_states(np.ascontiguousarray(states, dtype=float))
+
+    @property
+    def poses(self) -> np.ndarray:
+        """(N, 3) true pose of point C."""
+        return self._core.poses
+
+    @property
+    def forward_acceleration(self) -> np.ndarray:
+        return self._core.forward_acceleration
+
+    @property
+    def sliding(self) -> np.ndarray:
+        return self._core.sliding
+
+    @property
+    def kinetic_energy(self) -> np.ndarray:
+        return self._core.kinetic_energy
+
+    @property
+    def time(self) -> float:
+        return self._core.time
+
+
+def pose_of_c(states: np.ndarray, offset: float) -> np.ndarray:
+    """(N, 3) pose of point C from plant states (vectorised, no call into the core)."""
+    theta = states[:, THETA]
+    return np.stack([states[:, X] + offset * np.cos(theta), states[:, Y] + offset * np.sin(theta), theta], axis=-1)
+
+
+class EmulatedPlant(Protocol):
+    """What the STM32 emulator drives: one robot, wheel torques in, raw sensor quantities out."""
+
+    def step(self, wheel_torque: "np.ndarray", duration: float) -> None: ...  # [τ_right, τ_left], ZOH
+
+    def wheel_angles(self) -> "np.ndarray": ...  # [φ_right, φ_left], rad, cumulative
+
+    def yaw_rate(self) -> float: ...  # rad/s as the IMU measures it
+
+    def acceleration(self) -> float: ...  # forward m/s²
+
+
+class SingleRobotPlant:
+    """One true robot behind the :class:`EmulatedPlant` interface. The IMU's yaw rate carries a constant
+    bias and white noise drawn from a seeded generator (``imu_noise`` rad/s per reading)."""
+
+    def __init__(self, config: PlantConfig = PlantConfig(), pose: Sequence[float] = (0.0, 0.0, 0.0), seed: int = 0,
+                 imu_noise: float = 0.002, imu_bias: float = 0.001, accel_noise: float = 0.02):
+        for name, value in (("imu_noise", imu_noise), ("accel_noise", accel_noise)):
+            if not value >= 0:
+                raise ValueError(f"{name}: must be >= 0, got {value}")
+        self._plant = Plant(config, np.asarray(pose, dtype=float)[None, :])
+        self._rng = np.random.default_rng(seed)
+        self.imu_noise, self.imu_bias, self.accel_noise = imu_noise, imu_bias, accel_noise
+
+    def step(self, wheel_torque: "np.ndarray", duration: float) -> None:
+        torque = np.asarray(wheel_torque, dtype=float).reshape(1, 2)
+        self._plant.step(torque, duration)
+
+    def wheel_angles(self) -> "np.ndarray":
+        return self._plant.states[0, [PHI_R, PHI_L]].copy()
+
+    def yaw_rate(self) -> float:
+        true_rate = float(self._plant.states[0, OMEGA])
+        return true_rate + self.imu_bias + self.imu_noise * float(self._rng.standard_normal())
+
+    def acceleration(self) -> float:
+        return float(self._plant.forward_acceleration[0]) + self.accel_noise * float(self._rng.standard_normal())
+
+    @property
+    def pose(self) -> "np.ndarray":
+        """True pose of point C (for tests and plots, not a sensor)."""
+        return self._plant.poses[0]
+
+    @property
+    def time(self) -> float:
+        return self._plant.time
+
+
+__all__ = ["EmulatedPlant", "FrictionPatch", "PLANT_SUBSTEP", "Plant", "PlantConfig", "SingleRobotPlant", "Traction",
+           "contract_v1", "pose_of_c"]
