@@ -73,8 +73,14 @@ def tracking_figures(out_dir: str, t: np.ndarray, pose: np.ndarray, ref_pose: np
 
     if c3 is not None:
         fig, ax = plt.subplots(figsize=(8, 4))
+        # c3 follows the noisy measured ė every period; a 50-period moving mean shows the adaptation
+        width = max(1, min(50, len(t) // 10))
+        kernel = np.ones(width) / width
         for i, label in enumerate(("c3 x", "c3 y", "c3 θ")):
-            ax.plot(t, c3[:, robot, i], lw=0.7, label=label)
+            line, = ax.plot(t, c3[:, robot, i], lw=0.4, alpha=0.25)
+            smooth = np.convolve(np.nan_to_num(c3[:, robot, i]), kernel, mode="same")
+            ax.plot(t[width:-width], smooth[width:-width], lw=1.2, color=line.get_color(),
+                    label=f"{label} ({width}-period mean)")
         ax.set_xlabel("t (s)")
         ax.set_ylabel("reaching gain c3")
         ax.set_title(title, fontsize=8)
