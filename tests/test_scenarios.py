@@ -77,3 +77,12 @@ def test_parse_seeds():
     assert parse_seeds("0-2,7") == [0, 1, 2, 7]
     with pytest.raises(ValueError):
         parse_seeds("a")
+
+
+@pytest.mark.parametrize("kind", KINDS)
+def test_tuned_gains_ship_with_the_package_and_run(kind):
+    from afdsc.sim.baselines import gains_for
+
+    gains = gains_for(kind, "tuned")
+    run = simulate("paper-a", kind, "tuned", seeds=[0], duration=0.3, record_c3=False)
+    assert run.gains == gains and np.all(np.isfinite(run.pose))
