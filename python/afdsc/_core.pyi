@@ -137,3 +137,47 @@ class BatchController:
     def diagnostics(self) -> Dict[str, npt.NDArray[np.generic]]: ...
     @property
     def config(self) -> Dict[str, object]: ...
+
+class Plant:
+    """N simulated true robots (not the controller's model), RK4 under zero-order-held wheel torques."""
+
+    def __init__(
+        self,
+        poses: _Array,
+        *,
+        mass: float,
+        inertia: float,
+        wheel_radius: float,
+        half_track: float,
+        offset: float,
+        com_offset: float,
+        viscous: Sequence[float],
+        rolling_resistance: float,
+        gravity: float,
+        coulomb_smoothing: float,
+        torque_limit: float,
+        wheel_inertia: float,
+        mu: Optional[float] = None,
+        patch: Optional[Sequence[float]] = None,
+        drive_load_fraction: float = 0.8,
+        stick_speed: float = 1e-3,
+        stick_rate: float = 200.0,
+    ) -> None: ...
+    def set_mass(self, mass: float, inertia: float) -> None: ...
+    def step(
+        self, torques: _Array, duration: float, disturbance: Optional[_Array] = None, substep: float = 1e-4
+    ) -> None: ...
+    @property
+    def states(self) -> npt.NDArray[np.float64]: ...
+    def set_states(self, states: _Array) -> None: ...
+    @property
+    def poses(self) -> npt.NDArray[np.float64]: ...
+    @property
+    def forward_acceleration(self) -> npt.NDArray[np.float64]: ...
+    @property
+    def sliding(self) -> npt.NDArray[np.bool_]: ...
+    @property
+    def kinetic_energy(self) -> npt.NDArray[np.float64]: ...
+    @property
+    def time(self) -> float: ...
+    def __len__(self) -> int: ...
