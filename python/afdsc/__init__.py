@@ -1,5 +1,25 @@
 """afdsc: adaptive fuzzy dynamic surface control and grid A* for differential-drive robots."""
 
-from afdsc._core import BatchController, Controller, FuzzyGain, Robot, __version__
+from afdsc._core import (
+    BatchController,
+    Controller,
+    ExpansionLimitError,
+    FuzzyGain,
+    NoPathError,
+    PlanResult,
+    Robot,
+    __version__,
+    plan,
+)
 
-__all__ = ["BatchController", "Controller", "FuzzyGain", "Robot", "__version__"]
+__all__ = [
+    "BatchController",
+    "Controller",
+    "ExpansionLimitError",
+    "FuzzyGain",
+    "NoPathError",
+    "PlanResult",
+    "Robot",
+    "__version__",
+    "plan",
+]

@@ -46,3 +46,19 @@ pub fn require_finite(argument: &str, values: &[f64]) -> Result<(), ParameterErr
         )),
     }
 }
+
+/// Why `astar::plan` returned no path. `OutsideMap`, `Blocked` and `InvalidArgument` are the caller's
+/// mistakes; `NoPath` and `ExpansionLimit` are answers about the map.
+#[derive(Debug, Clone, PartialEq, Error)]
+pub enum PlanError {
+    #[error(transparent)]
+    InvalidArgument(#[from] ParameterError),
+    #[error("{which}: cell ({row}, {col}) is outside the {rows}×{cols} grid")]
+    OutsideMap { which: &'static str, row: i64, col: i64, rows: usize, cols: usize },
+    #[error("{which}: cell ({row}, {col}) is blocked ({value})")]
+    Blocked { which: &'static str, row: usize, col: usize, value: String },
+    #[error("no path from {start:?} to {goal:?} ({expansions} expansions)")]
+    NoPath { start: (usize, usize), goal: (usize, usize), expansions: usize },
+    #[error("gave up after {limit} expansions (max_expansions) before reaching the goal")]
+    ExpansionLimit { limit: usize },
+}

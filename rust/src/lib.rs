@@ -3,6 +3,7 @@
 //! The core is plain Rust; the Python extension `afdsc._core` lives in [`python`] behind the `python`
 //! cargo feature, which maturin turns on.
 
+pub mod astar;
 pub mod controller;
 pub mod error;
 pub mod fuzzy;
@@ -12,6 +13,6 @@ pub mod model;
 mod python;
 
 pub use controller::{BatchController, Controller, ControllerConfig, Diagnostics};
-pub use error::ParameterError;
+pub use error::{ParameterError, PlanError};
 pub use fuzzy::{FuzzyGain, RulePreset};
 pub use model::RobotModel;

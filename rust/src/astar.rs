@@ -1,0 +1,880 @@
+//! Shortest paths on a 2-D grid: A* and, for boolean uniform-cost grids, Jump Point Search.
+//!
+//! A grid is a row-major slice of cells, borrowed, never copied: either an occupancy grid (`true` =
+//! blocked) or a Nav2-style `u8` costmap (0 free … 252, [`INSCRIBED`] 253, [`LETHAL`] 254, [`UNKNOWN`]
+//! 255). Cells are `(row, col)`. Moves go to the 8 neighbours (4 with `diagonal = false`); a straight
+//! step has length 1, a diagonal one √2, and a diagonal step needs both cells it passes between to be
+//! free unless `corner_cutting` is on (the Moving AI benchmark rule). On a costmap, entering a cell of
+//! cost `c` costs `length × (1 + k·c/252)` with `k` = [`PlanOptions::cost_multiplier`] (Nav2 Smac's
+//! rule); cells of cost ≥ 253 are blocked, and unknown cells too unless `allow_unknown` (they then cost
+//! as much as a cell of 252). Since every step costs at least its length, the octile distance
+//! (Manhattan when 4-connected) is an admissible and consistent heuristic, so the first time the goal
+//! leaves the open list its cost is optimal.
+//!
+//! Ties in the open list are broken by the smaller heuristic (deeper node first), then by the smaller
+//! cell index, so a search is deterministic.
+//!
+//! The search state lives in flat arrays indexed by cell (g-cost, parent, a closed bitset) that are
+//! allocated zeroed, so the operating system maps only the pages a search touches; the open list is a
+//! binary heap of 16-byte entries with lazy deletion.
+//!
+//! ```
+//! use afdsc::astar::{plan, Grid, PlanOptions};
+//!
+//! // . . .
+//! // # # .
+//! // . . .
+//! let blocked = [false, false, false, true, true, false, false, false, false];
+//! let grid = Grid::occupancy(&blocked, 3, 3).unwrap();
+//! // no corner cutting: the way round the wall's end keeps to free cells
+//! let path = plan(&grid, (0, 0), (2, 0), &PlanOptions::default()).unwrap();
+//! assert_eq!(path.cells, vec![(0, 0), (0, 1), (0, 2), (1, 2), (2, 2), (2, 1), (2, 0)]);
+//! assert_eq!(path.cost, 6.0);
+//! // with corner cutting the path clips the wall's corners
+//! let cut = PlanOptions { corner_cutting: true, ..PlanOptions::default() };
+//! let path = plan(&grid, (0, 0), (2, 0), &cut).unwrap();
+//! assert_eq!(path.cells, vec![(0, 0), (0, 1), (1, 2), (2, 1), (2, 0)]);
+//! assert!((path.cost - (2.0 + 2.0 * std::f64::consts::SQRT_2)).abs() < 1e-12);
+//! ```
+
+use std::cmp::Reverse;
+use std::collections::{BinaryHeap, VecDeque};
+use std::f64::consts::SQRT_2;
+
+pub use crate::error::PlanError;
+use crate::error::ParameterError;
+
+/// Highest costmap value that is still traversable (Nav2's `MAX_NON_OBSTACLE`).
+pub const MAX_FREE: u8 = 252;
+/// The robot's centre in this cell means a collision (Nav2's `INSCRIBED_INFLATED_OBSTACLE`).
+pub const INSCRIBED: u8 = 253;
+/// An obstacle (Nav2's `LETHAL_OBSTACLE`).
+pub const LETHAL: u8 = 254;
+/// Never observed (Nav2's `NO_INFORMATION`).
+pub const UNKNOWN: u8 = 255;
+
+/// Which search runs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Algorithm {
+    /// A* over every neighbour.
+    AStar,
+    /// Jump Point Search (Harabor & Grastien 2011, in its no-corner-cutting form): the same optimal cost
+    /// as A*, far fewer heap operations. Only for occupancy grids, 8-connected, without corner cutting.
+    Jps,
+}
+
+impl Algorithm {
+    /// `"astar"` or `"jps"`.
+    pub fn from_name(name: &str) -> Result<Self, ParameterError> {
+        match name {
+            "astar" | "a*" => Ok(Self::AStar),
+            "jps" => Ok(Self::Jps),
+            other => Err(ParameterError::new("algorithm", format!("expected \"astar\" or \"jps\", got {other:?}"))),
+        }
+    }
+}
+
+/// Everything a search can be asked for besides the grid and its two ends.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PlanOptions {
+    /// 8-connected when true, 4-connected when false.
+    pub diagonal: bool,
+    /// Allow a diagonal step between two blocked cells' corners (needs only the target cell free).
+    pub corner_cutting: bool,
+    pub algorithm: Algorithm,
+    /// k in `length × (1 + k·cost/252)`; costmaps only. Nav2 Smac's default is 2.
+    pub cost_multiplier: f64,
+    /// Treat [`UNKNOWN`] cells of a costmap as traversable (at the cost of a 252 cell).
+    pub allow_unknown: bool,
+    /// Radius in cells: when the goal is blocked or unreachable, plan to the reachable free cell nearest
+    /// to it (Euclidean, ties by row-major index) within this radius. 0 = the goal or nothing.
+    pub goal_tolerance: f64,
+    /// Give up with [`PlanError::ExpansionLimit`] after this many expansions.
+    pub max_expansions: Option<usize>,
+}
+
+impl Default for PlanOptions {
+    fn default() -> Self {
+        Self {
+            diagonal: true,
+            corner_cutting: false,
+            algorithm: Algorithm::AStar,
+            cost_multiplier: 2.0,
+            allow_unknown: false,
+            goal_tolerance: 0.0,
+            max_expansions: None,
+        }
+    }
+}
+
+impl PlanOptions {
+    /// Checks the numbers and that the algorithm suits the connectivity.
+    pub fn validate(&self) -> Result<(), ParameterError> {
+        crate::error::require_non_negative("cost_multiplier", self.cost_multiplier)?;
+        crate::error::require_non_negative("goal_tolerance", self.goal_tolerance)?;
+        if self.algorithm == Algorithm::Jps && (!self.diagonal || self.corner_cutting) {
+            return Err(ParameterError::new(
+                "algorithm",
+                "\"jps\" is implemented for 8-connected grids without corner cutting (diagonal=True, corner_cutting=False)",
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// The cells of a grid, borrowed.
+#[derive(Debug, Clone, Copy)]
+pub enum Cells<'a> {
+    /// `true` = blocked.
+    Occupancy(&'a [bool]),
+    /// Nav2 costmap values.
+    Costmap(&'a [u8]),
+}
+
+/// A row-major grid of `rows × cols` cells, borrowed from the caller.
+#[derive(Debug, Clone, Copy)]
+pub struct Grid<'a> {
+    cells: Cells<'a>,
+    rows: usize,
+    cols: usize,
+}
+
+impl<'a> Grid<'a> {
+    /// An occupancy grid; `cells.len()` must be `rows × cols` (> 0, < 2³² cells).
+    pub fn occupancy(cells: &'a [bool], rows: usize, cols: usize) -> Result<Self, ParameterError> {
+        Self::new(Cells::Occupancy(cells), cells.len(), rows, cols)
+    }
+
+    /// A Nav2-style costmap; `cells.len()` must be `rows × cols` (> 0, < 2³² cells).
+    pub fn costmap(cells: &'a [u8], rows: usize, cols: usize) -> Result<Self, ParameterError> {
+        Self::new(Cells::Costmap(cells), cells.len(), rows, cols)
+    }
+
+    fn new(cells: Cells<'a>, len: usize, rows: usize, cols: usize) -> Result<Self, ParameterError> {
+        if rows == 0 || cols == 0 {
+            return Err(ParameterError::new("grid", format!("must have at least one cell, got shape ({rows}, {cols})")));
+        }
+        if rows.checked_mul(cols) != Some(len) {
+            return Err(ParameterError::new("grid", format!("{len} cells do not fill a {rows}×{cols} grid")));
+        }
+        if len >= u32::MAX as usize {
+            return Err(ParameterError::new("grid", format!("{len} cells: at most 2^32 - 1 are supported")));
+        }
+        Ok(Self { cells, rows, cols })
+    }
+
+    pub fn rows(&self) -> usize {
+        self.rows
+    }
+
+    pub fn cols(&self) -> usize {
+        self.cols
+    }
+
+    pub fn cells(&self) -> Cells<'a> {
+        self.cells
+    }
+}
+
+/// A path found by [`plan`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct Path {
+    /// Every cell from the start to the reached goal, both included, each a king's move from the last.
+    pub cells: Vec<(usize, usize)>,
+    /// Sum of the step costs (the path length on an occupancy grid).
+    pub cost: f64,
+    /// Nodes taken from the open list and expanded (jump points for JPS), over every search run.
+    pub expansions: usize,
+    /// The goal reached: the requested one, or the cell chosen by the goal tolerance.
+    pub goal: (usize, usize),
+}
+
+/// Finds a cheapest path from `start` to `goal`.
+///
+/// Contract: `start` must be inside the grid and free; so must `goal` unless `options.goal_tolerance`
+/// finds a reachable free cell near it. The returned path starts at `start`, ends at `path.goal`, and
+/// its cost is the minimum over all paths under the move rules of the module documentation.
+/// `start == goal` gives a one-cell path of cost 0. Never panics on any input.
+///
+/// ```
+/// use afdsc::astar::{plan, Grid, PlanError, PlanOptions};
+///
+/// // a wall splits the grid: no path, unless the goal tolerance lets us stop next to it
+/// let blocked = [false, true, false, false, true, false];
+/// let grid = Grid::occupancy(&blocked, 2, 3).unwrap();
+/// assert!(matches!(plan(&grid, (0, 0), (0, 2), &PlanOptions::default()), Err(PlanError::NoPath { .. })));
+/// let near = PlanOptions { goal_tolerance: 2.0, ..PlanOptions::default() };
+/// assert_eq!(plan(&grid, (0, 0), (0, 2), &near).unwrap().goal, (0, 0));
+/// ```
+pub fn plan(grid: &Grid<'_>, start: (usize, usize), goal: (usize, usize), options: &PlanOptions) -> Result<Path, PlanError> {
+    options.validate()?;
+    match grid.cells {
+        Cells::Occupancy(cells) => plan_with(&Occupancy(cells), grid, start, goal, options),
+        Cells::Costmap(cells) => {
+            if options.algorithm == Algorithm::Jps {
+                return Err(ParameterError::new("algorithm", "\"jps\" needs a boolean occupancy grid (uniform cost)").into());
+            }
+            plan_with(&CostModel::new(cells, options), grid, start, goal, options)
+        }
+    }
+}
+
+/// What a search needs to know of a cell.
+trait CellModel {
+    fn passable(&self, index: usize) -> bool;
+    /// Multiplier of the step length for entering the cell (≥ 1); only called on passable cells.
+    fn factor(&self, index: usize) -> f64;
+    fn describe(&self, index: usize) -> String;
+}
+
+struct Occupancy<'a>(&'a [bool]);
+
+impl CellModel for Occupancy<'_> {
+    #[inline(always)]
+    fn passable(&self, index: usize) -> bool {
+        !self.0[index]
+    }
+    #[inline(always)]
+    fn factor(&self, _: usize) -> f64 {
+        1.0
+    }
+    fn describe(&self, _: usize) -> String {
+        "occupied".into()
+    }
+}
+
+struct CostModel<'a> {
+    cells: &'a [u8],
+    /// factor per cost value, infinite for blocked values.
+    factors: [f64; 256],
+}
+
+impl<'a> CostModel<'a> {
+    fn new(cells: &'a [u8], options: &PlanOptions) -> Self {
+        let mut factors = [f64::INFINITY; 256];
+        for (value, factor) in factors.iter_mut().enumerate().take(MAX_FREE as usize + 1) {
+            *factor = 1.0 + options.cost_multiplier * value as f64 / MAX_FREE as f64;
+        }
+        if options.allow_unknown {
+            factors[UNKNOWN as usize] = 1.0 + options.cost_multiplier;
+        }
+        Self { cells, factors }
+    }
+}
+
+impl CellModel for CostModel<'_> {
+    #[inline(always)]
+    fn passable(&self, index: usize) -> bool {
+        self.factors[self.cells[index] as usize] < f64::INFINITY
+    }
+    #[inline(always)]
+    fn factor(&self, index: usize) -> f64 {
+        self.factors[self.cells[index] as usize]
+    }
+    fn describe(&self, index: usize) -> String {
+        let value = self.cells[index];
+        let name = match value {
+            INSCRIBED => "inscribed",
+            LETHAL => "lethal",
+            UNKNOWN => "unknown, allow_unknown is off",
+            _ => "blocked",
+        };
+        format!("cost {value}, {name}")
+    }
+}
+
+fn plan_with<M: CellModel>(model: &M, grid: &Grid<'_>, start: (usize, usize), goal: (usize, usize), options: &PlanOptions) -> Result<Path, PlanError> {
+    let (rows, cols) = (grid.rows, grid.cols);
+    for (which, (row, col)) in [("start", start), ("goal", goal)] {
+        if row >= rows || col >= cols {
+            return Err(PlanError::OutsideMap { which, row: row as i64, col: col as i64, rows, cols });
+        }
+    }
+    let start_index = start.0 * cols + start.1;
+    let goal_index = goal.0 * cols + goal.1;
+    if !model.passable(start_index) {
+        return Err(PlanError::Blocked { which: "start", row: start.0, col: start.1, value: model.describe(start_index) });
+    }
+    let mut search = Search::new(rows, cols, options);
+    let mut expansions = 0;
+    if model.passable(goal_index) {
+        match search.run(model, start_index, goal_index, options) {
+            Ok(path) => return Ok(search.finish(path, expansions)),
+            Err(PlanError::NoPath { expansions: spent, .. }) if options.goal_tolerance > 0.0 => expansions += spent,
+            Err(PlanError::NoPath { expansions: spent, .. }) => return Err(PlanError::NoPath { start, goal, expansions: spent }),
+            Err(error) => return Err(error),
+        }
+    } else if options.goal_tolerance == 0.0 {
+        return Err(PlanError::Blocked { which: "goal", row: goal.0, col: goal.1, value: model.describe(goal_index) });
+    }
+    // Goal tolerance: the nearest free cell within the radius that the start can reach.
+    let reachable = reachable_from(model, rows, cols, start_index, options);
+    let radius = options.goal_tolerance;
+    let reach = radius.floor() as usize;
+    let mut best: Option<(f64, usize)> = None;
+    for row in goal.0.saturating_sub(reach)..(goal.0 + reach + 1).min(rows) {
+        for col in goal.1.saturating_sub(reach)..(goal.1 + reach + 1).min(cols) {
+            let (dr, dc) = (row as f64 - goal.0 as f64, col as f64 - goal.1 as f64);
+            let distance = (dr * dr + dc * dc).sqrt();
+            let index = row * cols + col;
+            if distance <= radius && reachable.get(index) && best.is_none_or(|(d, _)| distance < d) {
+                best = Some((distance, index));
+            }
+        }
+    }
+    let Some((_, target)) = best else {
+        return Err(PlanError::NoPath { start, goal, expansions });
+    };
+    let mut search = Search::new(rows, cols, options);
+    let path = search.run(model, start_index, target, options)?;
+    Ok(search.finish(path, expansions))
+}
+
+/// Every cell the start reaches under the move rules (breadth-first), for the goal tolerance.
+fn reachable_from<M: CellModel>(model: &M, rows: usize, cols: usize, start: usize, options: &PlanOptions) -> BitSet {
+    let mut seen = BitSet::new(rows * cols);
+    let mut queue = VecDeque::from([start]);
+    seen.set(start);
+    let mut neighbours = Vec::with_capacity(8);
+    while let Some(index) = queue.pop_front() {
+        neighbours.clear();
+        for_each_neighbour(model, rows, cols, index, options, |next, _| neighbours.push(next));
+        for &next in &neighbours {
+            if !seen.get(next) {
+                seen.set(next);
+                queue.push_back(next);
+            }
+        }
+    }
+    seen
+}
+
+/// Calls `visit(neighbour, step_length)` for every legal move out of `index`.
+#[inline(always)]
+fn for_each_neighbour<M: CellModel>(model: &M, rows: usize, cols: usize, index: usize, options: &PlanOptions, mut visit: impl FnMut(usize, f64)) {
+    let (row, col) = (index / cols, index % cols);
+    let up = row > 0 && model.passable(index - cols);
+    let down = row + 1 < rows && model.passable(index + cols);
+    let left = col > 0 && model.passable(index - 1);
+    let right = col + 1 < cols && model.passable(index + 1);
+    if up {
+        visit(index - cols, 1.0);
+    }
+    if left {
+        visit(index - 1, 1.0);
+    }
+    if right {
+        visit(index + 1, 1.0);
+    }
+    if down {
+        visit(index + cols, 1.0);
+    }
+    if !options.diagonal {
+        return;
+    }
+    let cut = options.corner_cutting;
+    let diagonals = [
+        (row > 0 && col > 0, up, left, index.wrapping_sub(cols + 1)),
+        (row > 0 && col + 1 < cols, up, right, index.wrapping_sub(cols).wrapping_add(1)),
+        (row + 1 < rows && col > 0, down, left, index + cols - 1),
+        (row + 1 < rows && col + 1 < cols, down, right, index + cols + 1),
+    ];
+    for (inside, side_a, side_b, next) in diagonals {
+        if inside && (cut || (side_a && side_b)) && model.passable(next) {
+            visit(next, SQRT_2);
+        }
+    }
+}
+
+/// A fixed-size set of cell indices, one bit each, allocated zeroed.
+struct BitSet(Vec<u64>);
+
+impl BitSet {
+    fn new(len: usize) -> Self {
+        Self(vec![0; len.div_ceil(64)])
+    }
+    #[inline(always)]
+    fn get(&self, index: usize) -> bool {
+        self.0[index >> 6] & (1 << (index & 63)) != 0
+    }
+    #[inline(always)]
+    fn set(&mut self, index: usize) {
+        self.0[index >> 6] |= 1 << (index & 63);
+    }
+}
+
+/// Open-list entry, ordered by (f, h, index); wrapped in `Reverse` for a min-heap. f ≥ 0, so the bits
+/// of an f64 order as the number; h is only a tie-breaker, so f32 precision is enough for it.
+type Entry = Reverse<(u64, u64)>;
+
+#[inline(always)]
+fn entry(f: f64, h: f64, index: usize) -> Entry {
+    Reverse((f.to_bits(), ((h as f32).to_bits() as u64) << 32 | index as u64))
+}
+
+#[inline(always)]
+fn entry_index(entry: &Entry) -> usize {
+    (entry.0 .1 & 0xffff_ffff) as usize
+}
+
+struct Search {
+    rows: usize,
+    cols: usize,
+    /// g-cost of each cell, valid where `parent` is non-zero.
+    g: Vec<f64>,
+    /// 1 + index of the predecessor (the start is its own); 0 = never reached.
+    parent: Vec<u32>,
+    closed: BitSet,
+    open: BinaryHeap<Entry>,
+    expansions: usize,
+    goal: (usize, f64),
+    diagonal: bool,
+}
+
+impl Search {
+    fn new(rows: usize, cols: usize, options: &PlanOptions) -> Self {
+        let len = rows * cols;
+        Self {
+            rows,
+            cols,
+            g: vec![0.0; len],
+            parent: vec![0; len],
+            closed: BitSet::new(len),
+            open: BinaryHeap::new(),
+            expansions: 0,
+            goal: (0, 0.0),
+            diagonal: options.diagonal,
+        }
+    }
+
+    #[inline(always)]
+    fn heuristic(&self, index: usize, goal_row: usize, goal_col: usize) -> f64 {
+        let (row, col) = (index / self.cols, index % self.cols);
+        octile(row.abs_diff(goal_row), col.abs_diff(goal_col), self.diagonal)
+    }
+
+    /// Runs the search; on success returns the cells (as indices) from start to goal.
+    fn run<M: CellModel>(&mut self, model: &M, start: usize, goal: usize, options: &PlanOptions) -> Result<Vec<usize>, PlanError> {
+        let found = match options.algorithm {
+            Algorithm::AStar => self.astar(model, start, goal, options),
+            Algorithm::Jps => self.jps(model, start, goal, options),
+        }?;
+        if !found {
+            let cols = self.cols;
+            return Err(PlanError::NoPath {
+                start: (start / cols, start % cols),
+                goal: (goal / cols, goal % cols),
+                expansions: self.expansions,
+            });
+        }
+        self.goal = (goal, self.g[goal]);
+        let mut corners = vec![goal];
+        let mut index = goal;
+        while index != start {
+            index = self.parent[index] as usize - 1;
+            corners.push(index);
+        }
+        corners.reverse();
+        Ok(match options.algorithm {
+            Algorithm::AStar => corners,
+            Algorithm::Jps => self.fill_segments(&corners),
+        })
+    }
+
+    fn finish(&self, indices: Vec<usize>, earlier_expansions: usize) -> Path {
+        let cols = self.cols;
+        let goal = self.goal.0;
+        Path {
+            cells: indices.iter().map(|&i| (i / cols, i % cols)).collect(),
+            cost: self.goal.1,
+            expansions: earlier_expansions + self.expansions,
+            goal: (goal / cols, goal % cols),
+        }
+    }
+
+    fn start(&mut self, start: usize, goal_row: usize, goal_col: usize) {
+        self.g[start] = 0.0;
+        self.parent[start] = start as u32 + 1;
+        let h = self.heuristic(start, goal_row, goal_col);
+        self.open.push(entry(h, h, start));
+    }
+
+    /// Pops the next node to expand, skipping stale entries; `Err` when the expansion budget is spent.
+    #[inline(always)]
+    fn pop(&mut self, options: &PlanOptions) -> Result<Option<usize>, PlanError> {
+        while let Some(top) = self.open.pop() {
+            let index = entry_index(&top);
+            if self.closed.get(index) {
+                continue;
+            }
+            if let Some(limit) = options.max_expansions {
+                if self.expansions >= limit {
+                    return Err(PlanError::ExpansionLimit { limit });
+                }
+            }
+            self.closed.set(index);
+            return Ok(Some(index));
+        }
+        Ok(None)
+    }
+
+    #[inline(always)]
+    fn relax(&mut self, from: usize, to: usize, step: f64, goal_row: usize, goal_col: usize) {
+        if self.closed.get(to) {
+            return;
+        }
+        let g = self.g[from] + step;
+        if self.parent[to] == 0 || g < self.g[to] {
+            self.g[to] = g;
+            self.parent[to] = from as u32 + 1;
+            let h = self.heuristic(to, goal_row, goal_col);
+            self.open.push(entry(g + h, h, to));
+        }
+    }
+
+    fn astar<M: CellModel>(&mut self, model: &M, start: usize, goal: usize, options: &PlanOptions) -> Result<bool, PlanError> {
+        let (goal_row, goal_col) = (goal / self.cols, goal % self.cols);
+        let (rows, cols) = (self.rows, self.cols);
+        self.start(start, goal_row, goal_col);
+        while let Some(index) = self.pop(options)? {
+            if index == goal {
+                return Ok(true);
+            }
+            self.expansions += 1;
+            for_each_neighbour(model, rows, cols, index, options, |next, length| {
+                let step = length * model.factor(next);
+                self.relax(index, next, step, goal_row, goal_col);
+            });
+        }
+        Ok(false)
+    }
+
+    // ---- Jump Point Search, no corner cutting (the rules of PathFinding.js's
+    // `JPFMoveDiagonallyIfNoObstacles`): a diagonal step needs both side cells free, so forced
+    // neighbours arise only beside straight moves; a diagonal jump stops where a straight jump from
+    // it finds something.
+
+    #[inline(always)]
+    fn free<M: CellModel>(&self, model: &M, row: isize, col: isize) -> bool {
+        row >= 0 && col >= 0 && (row as usize) < self.rows && (col as usize) < self.cols && model.passable(row as usize * self.cols + col as usize)
+    }
+
+    /// The first jump point from (row, col) moving (dr, dc), the cell itself excluded.
+    fn jump<M: CellModel>(&self, model: &M, mut row: isize, mut col: isize, dr: isize, dc: isize, goal: (isize, isize)) -> Option<(isize, isize)> {
+        loop {
+            if dr != 0 && dc != 0 && !(self.free(model, row + dr, col) && self.free(model, row, col + dc)) {
+                return None;
+            }
+            row += dr;
+            col += dc;
+            if !self.free(model, row, col) {
+                return None;
+            }
+            if (row, col) == goal {
+                return Some((row, col));
+            }
+            if dr != 0 && dc != 0 {
+                if self.jump(model, row, col, dr, 0, goal).is_some() || self.jump(model, row, col, 0, dc, goal).is_some() {
+                    return Some((row, col));
+                }
+            } else if dr == 0 {
+                let forced = (self.free(model, row - 1, col) && !self.free(model, row - 1, col - dc))
+                    || (self.free(model, row + 1, col) && !self.free(model, row + 1, col - dc));
+                if forced {
+                    return Some((row, col));
+                }
+            } else {
+                let forced = (self.free(model, row, col - 1) && !self.free(model, row - dr, col - 1))
+                    || (self.free(model, row, col + 1) && !self.free(model, row - dr, col + 1));
+                if forced {
+                    return Some((row, col));
+                }
+            }
+        }
+    }
+
+    /// Directions worth jumping in from (row, col) reached from its parent (pruned neighbours).
+    fn directions<M: CellModel>(&self, model: &M, row: isize, col: isize, parent: Option<(isize, isize)>, out: &mut Vec<(isize, isize)>) {
+        out.clear();
+        let Some((pr, pc)) = parent else {
+            for (dr, dc) in [(-1, 0), (0, -1), (0, 1), (1, 0), (-1, -1), (-1, 1), (1, -1), (1, 1)] {
+                out.push((dr, dc));
+            }
+            return;
+        };
+        let (dr, dc) = ((row - pr).signum(), (col - pc).signum());
+        if dr != 0 && dc != 0 {
+            let vertical = self.free(model, row + dr, col);
+            let horizontal = self.free(model, row, col + dc);
+            if vertical {
+                out.push((dr, 0));
+            }
+            if horizontal {
+                out.push((0, dc));
+            }
+            if vertical && horizontal {
+                out.push((dr, dc));
+            }
+        } else if dr == 0 {
+            let next = self.free(model, row, col + dc);
+            let up = self.free(model, row - 1, col);
+            let down = self.free(model, row + 1, col);
+            if next {
+                out.push((0, dc));
+                if up {
+                    out.push((-1, dc));
+                }
+                if down {
+                    out.push((1, dc));
+                }
+            }
+            if up {
+                out.push((-1, 0));
+            }
+            if down {
+                out.push((1, 0));
+            }
+        } else {
+            let next = self.free(model, row + dr, col);
+            let left = self.free(model, row, col - 1);
+            let right = self.free(model, row, col + 1);
+            if next {
+                out.push((dr, 0));
+                if left {
+                    out.push((dr, -1));
+                }
+                if right {
+                    out.push((dr, 1));
+                }
+            }
+            if left {
+                out.push((0, -1));
+            }
+            if right {
+                out.push((0, 1));
+            }
+        }
+    }
+
+    fn jps<M: CellModel>(&mut self, model: &M, start: usize, goal: usize, options: &PlanOptions) -> Result<bool, PlanError> {
+        let cols = self.cols;
+        let (goal_row, goal_col) = (goal / cols, goal % cols);
+        let goal_cell = (goal_row as isize, goal_col as isize);
+        self.start(start, goal_row, goal_col);
+        let mut directions = Vec::with_capacity(8);
+        while let Some(index) = self.pop(options)? {
+            if index == goal {
+                return Ok(true);
+            }
+            self.expansions += 1;
+            let (row, col) = ((index / cols) as isize, (index % cols) as isize);
+            let parent = self.parent[index] as usize - 1;
+            let parent = (parent != index).then(|| ((parent / cols) as isize, (parent % cols) as isize));
+            self.directions(model, row, col, parent, &mut directions);
+            for &(dr, dc) in &directions {
+                if let Some((jr, jc)) = self.jump(model, row, col, dr, dc, goal_cell) {
+                    let next = jr as usize * cols + jc as usize;
+                    let length = octile(row.abs_diff(jr), col.abs_diff(jc), true);
+                    self.relax(index, next, length, goal_row, goal_col);
+                }
+            }
+        }
+        Ok(false)
+    }
+
+    /// Expands consecutive jump points (each a straight or diagonal line apart) into every cell.
+    fn fill_segments(&self, corners: &[usize]) -> Vec<usize> {
+        let cols = self.cols as isize;
+        let mut cells = vec![corners[0]];
+        for pair in corners.windows(2) {
+            let (r0, c0) = (pair[0] as isize / cols, pair[0] as isize % cols);
+            let (r1, c1) = (pair[1] as isize / cols, pair[1] as isize % cols);
+            let (dr, dc) = ((r1 - r0).signum(), (c1 - c0).signum());
+            let (mut r, mut c) = (r0, c0);
+            while (r, c) != (r1, c1) {
+                r += dr;
+                c += dc;
+                cells.push((r * cols + c) as usize);
+            }
+        }
+        cells
+    }
+}
+
+/// Octile distance (Manhattan when `diagonal` is false) between cells `dr` rows and `dc` columns apart.
+#[inline(always)]
+pub fn octile(dr: usize, dc: usize, diagonal: bool) -> f64 {
+    let (dr, dc) = (dr as f64, dc as f64);
+    if diagonal {
+        dr + dc + (SQRT_2 - 2.0) * dr.min(dc)
+    } else {
+        dr + dc
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Grid from rows of text: '#' blocked, anything else free.
+    fn parse(rows: &[&str]) -> (Vec<bool>, usize, usize) {
+        let cells: Vec<bool> = rows.iter().flat_map(|r| r.chars().map(|c| c == '#')).collect();
+        (cells, rows.len(), rows[0].len())
+    }
+
+    fn check_path(path: &Path, blocked: &[bool], cols: usize, start: (usize, usize)) {
+        assert_eq!(path.cells[0], start);
+        assert_eq!(*path.cells.last().unwrap(), path.goal);
+        let mut length = 0.0;
+        for pair in path.cells.windows(2) {
+            let (dr, dc) = (pair[0].0.abs_diff(pair[1].0), pair[0].1.abs_diff(pair[1].1));
+            assert!(dr <= 1 && dc <= 1 && dr + dc > 0, "not a king's move: {pair:?}");
+            length += if dr + dc == 2 { SQRT_2 } else { 1.0 };
+        }
+        for &(r, c) in &path.cells {
+            assert!(!blocked[r * cols + c]);
+        }
+        assert!((length - path.cost).abs() < 1e-9);
+    }
+
+    #[test]
+    fn straight_line_and_diagonal() {
+        let (cells, rows, cols) = parse(&["....", "....", "...."]);
+        let grid = Grid::occupancy(&cells, rows, cols).unwrap();
+        let path = plan(&grid, (0, 0), (2, 3), &PlanOptions::default()).unwrap();
+        assert!((path.cost - (1.0 + 2.0 * SQRT_2)).abs() < 1e-12);
+        check_path(&path, &cells, cols, (0, 0));
+        let four = PlanOptions { diagonal: false, ..PlanOptions::default() };
+        assert_eq!(plan(&grid, (0, 0), (2, 3), &four).unwrap().cost, 5.0);
+    }
+
+    #[test]
+    fn no_corner_cutting_by_default() {
+        let (cells, rows, cols) = parse(&[".#", "#."]);
+        let grid = Grid::occupancy(&cells, rows, cols).unwrap();
+        assert!(matches!(plan(&grid, (0, 0), (1, 1), &PlanOptions::default()), Err(PlanError::NoPath { .. })));
+        let cut = PlanOptions { corner_cutting: true, ..PlanOptions::default() };
+        assert!((plan(&grid, (0, 0), (1, 1), &cut).unwrap().cost - SQRT_2).abs() < 1e-12);
+    }
+
+    #[test]
+    fn start_equals_goal() {
+        let (cells, rows, cols) = parse(&["..", ".."]);
+        let grid = Grid::occupancy(&cells, rows, cols).unwrap();
+        let path = plan(&grid, (1, 1), (1, 1), &PlanOptions::default()).unwrap();
+        assert_eq!(path.cells, vec![(1, 1)]);
+        assert_eq!(path.cost, 0.0);
+    }
+
+    #[test]
+    fn errors_are_typed() {
+        let (cells, rows, cols) = parse(&[".#", ".."]);
+        let grid = Grid::occupancy(&cells, rows, cols).unwrap();
+        let options = PlanOptions::default();
+        assert!(matches!(plan(&grid, (0, 0), (5, 0), &options), Err(PlanError::OutsideMap { which: "goal", .. })));
+        assert!(matches!(plan(&grid, (0, 1), (1, 1), &options), Err(PlanError::Blocked { which: "start", .. })));
+        assert!(matches!(plan(&grid, (0, 0), (0, 1), &options), Err(PlanError::Blocked { which: "goal", .. })));
+        let bad = PlanOptions { cost_multiplier: f64::NAN, ..PlanOptions::default() };
+        assert!(matches!(plan(&grid, (0, 0), (1, 1), &bad), Err(PlanError::InvalidArgument(_))));
+        assert!(Grid::occupancy(&cells, 3, 2).is_err());
+        assert!(Grid::occupancy(&[], 0, 0).is_err());
+        let limited = PlanOptions { max_expansions: Some(0), ..PlanOptions::default() };
+        assert!(matches!(plan(&grid, (0, 0), (1, 1), &limited), Err(PlanError::ExpansionLimit { limit: 0 })));
+        let jps4 = PlanOptions { algorithm: Algorithm::Jps, diagonal: false, ..PlanOptions::default() };
+        assert!(matches!(plan(&grid, (0, 0), (1, 1), &jps4), Err(PlanError::InvalidArgument(_))));
+    }
+
+    #[test]
+    fn costmap_prefers_cheap_cells_and_blocks_lethal() {
+        // the direct row costs 200 per cell; the detour through row 1 is free
+        let cells = [0u8, 200, 200, 0, 0, 0, 0, 0, LETHAL, LETHAL, LETHAL, 0];
+        let grid = Grid::costmap(&cells, 3, 4).unwrap();
+        let path = plan(&grid, (0, 0), (0, 3), &PlanOptions { diagonal: false, ..PlanOptions::default() }).unwrap();
+        assert_eq!(path.cells, vec![(0, 0), (1, 0), (1, 1), (1, 2), (1, 3), (0, 3)]);
+        assert_eq!(path.cost, 5.0);
+        let unknown = [0u8, UNKNOWN, 0];
+        let grid = Grid::costmap(&unknown, 1, 3).unwrap();
+        assert!(matches!(plan(&grid, (0, 0), (0, 2), &PlanOptions::default()), Err(PlanError::NoPath { .. })));
+        let allow = PlanOptions { allow_unknown: true, cost_multiplier: 1.0, ..PlanOptions::default() };
+        assert_eq!(plan(&grid, (0, 0), (0, 2), &allow).unwrap().cost, 3.0);
+    }
+
+    #[test]
+    fn goal_tolerance_picks_nearest_reachable_cell() {
+        let (cells, rows, cols) = parse(&["....#", "...##", "....#"]);
+        let grid = Grid::occupancy(&cells, rows, cols).unwrap();
+        let options = PlanOptions { goal_tolerance: 1.5, ..PlanOptions::default() };
+        let path = plan(&grid, (2, 0), (1, 4), &options).unwrap();
+        assert!(path.goal == (0, 3) || path.goal == (2, 3));
+        assert_eq!(path.goal, (0, 3), "ties go to the smaller row-major index");
+    }
+
+    /// A small deterministic generator so the test needs no crate.
+    fn random_grid(rows: usize, cols: usize, density: f64, seed: u64) -> Vec<bool> {
+        let mut state = seed;
+        (0..rows * cols)
+            .map(|_| {
+                state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+                ((state >> 11) as f64 / (1u64 << 53) as f64) < density
+            })
+            .collect()
+    }
+
+    /// Dijkstra over the same move rules, as a reference.
+    fn dijkstra(cells: &[bool], rows: usize, cols: usize, start: usize, options: &PlanOptions) -> Vec<f64> {
+        let model = Occupancy(cells);
+        let mut dist = vec![f64::INFINITY; rows * cols];
+        let mut heap = BinaryHeap::new();
+        dist[start] = 0.0;
+        heap.push(entry(0.0, 0.0, start));
+        while let Some(top) = heap.pop() {
+            let index = entry_index(&top);
+            let d = f64::from_bits(top.0 .0);
+            if d > dist[index] {
+                continue;
+            }
+            for_each_neighbour(&model, rows, cols, index, options, |next, length| {
+                if d + length < dist[next] {
+                    dist[next] = d + length;
+                    heap.push(entry(d + length, 0.0, next));
+                }
+            });
+        }
+        dist
+    }
+
+    #[test]
+    fn astar_and_jps_match_dijkstra_on_random_grids() {
+        for (seed, (rows, cols, density)) in [(10, 10, 0.2), (20, 30, 0.3), (40, 40, 0.35), (25, 60, 0.1)].into_iter().enumerate() {
+            let cells = random_grid(rows, cols, density, seed as u64 + 1);
+            let grid = Grid::occupancy(&cells, rows, cols).unwrap();
+            let free: Vec<usize> = (0..rows * cols).filter(|&i| !cells[i]).collect();
+            let start = free[0];
+            for options in [
+                PlanOptions::default(),
+                PlanOptions { diagonal: false, ..PlanOptions::default() },
+                PlanOptions { corner_cutting: true, ..PlanOptions::default() },
+            ] {
+                let dist = dijkstra(&cells, rows, cols, start, &options);
+                for &goal in free.iter().step_by(7) {
+                    let s = (start / cols, start % cols);
+                    let g = (goal / cols, goal % cols);
+                    let mut algorithms = vec![Algorithm::AStar];
+                    if options.diagonal && !options.corner_cutting {
+                        algorithms.push(Algorithm::Jps);
+                    }
+                    for algorithm in algorithms {
+                        let result = plan(&grid, s, g, &PlanOptions { algorithm, ..options.clone() });
+                        if dist[goal].is_finite() {
+                            let path = result.unwrap();
+                            assert!((path.cost - dist[goal]).abs() < 1e-9, "{algorithm:?} {s:?}->{g:?}: {} vs {}", path.cost, dist[goal]);
+                            check_path(&path, &cells, cols, s);
+                        } else {
+                            assert!(matches!(result, Err(PlanError::NoPath { .. })));
+                        }
+                    }
+                }
+            }
+        }
+    }
+}
