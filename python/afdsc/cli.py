@@ -6,6 +6,8 @@ import argparse
 import sys
 from typing import Callable, Dict, List, Optional
 
+from afdsc import planning
+
 # Each verb registers (add_arguments, run): add_arguments fills its subparser, run(args) -> exit status.
 Verb = Callable[[argparse.Namespace], int]
 
@@ -29,7 +31,9 @@ def _version() -> str:
 
 
 # (name, help, add_arguments, run); each verb's functions live beside the code they drive.
-_VERBS: List["tuple[str, str, Callable[[argparse.ArgumentParser], None], Verb]"] = []
+_VERBS: List["tuple[str, str, Callable[[argparse.ArgumentParser], None], Verb]"] = [
+    ("plan", "plan a path on a ROS map (YAML + image) and write it as JSON and PNG", planning.add_arguments, planning.run),
+]
 
 
 def main(argv: Optional[List[str]] = None) -> int:
