@@ -338,7 +338,7 @@ fn reachable_from<M: CellModel>(model: &M, rows: usize, cols: usize, start: usiz
     let mut neighbours = Vec::with_capacity(8);
     while let Some(index) = queue.pop_front() {
         neighbours.clear();
-        for_each_neighbour(model, rows, cols, index, options, |next, _| neighbours.push(next));
+        for_each_neighbour(model, rows, cols, index, index / cols, index % cols, options, |next, _, _, _| neighbours.push(next));
         for &next in &neighbours {
             if !seen.get(next) {
                 seen.set(next);
@@ -349,39 +349,49 @@ fn reachable_from<M: CellModel>(model: &M, rows: usize, cols: usize, start: usiz
     seen
 }
 
-/// Calls `visit(neighbour, step_length)` for every legal move out of `index`.
+/// Calls `visit(neighbour, row, col, step_length)` for every legal move out of cell `index` at
+/// (`row`, `col`).
 #[inline(always)]
-fn for_each_neighbour<M: CellModel>(model: &M, rows: usize, cols: usize, index: usize, options: &PlanOptions, mut visit: impl FnMut(usize, f64)) {
-    let (row, col) = (index / cols, index % cols);
+#[allow(clippy::too_many_arguments)]
+fn for_each_neighbour<M: CellModel>(
+    model: &M,
+    rows: usize,
+    cols: usize,
+    index: usize,
+    row: usize,
+    col: usize,
+    options: &PlanOptions,
+    mut visit: impl FnMut(usize, usize, usize, f64),
+) {
     let up = row > 0 && model.passable(index - cols);
     let down = row + 1 < rows && model.passable(index + cols);
     let left = col > 0 && model.passable(index - 1);
     let right = col + 1 < cols && model.passable(index + 1);
     if up {
-        visit(index - cols, 1.0);
+        visit(index - cols, row.wrapping_sub(1), col, 1.0);
     }
     if left {
-        visit(index - 1, 1.0);
+        visit(index - 1, row, col.wrapping_sub(1), 1.0);
     }
     if right {
-        visit(index + 1, 1.0);
+        visit(index + 1, row, col + 1, 1.0);
     }
     if down {
-        visit(index + cols, 1.0);
+        visit(index + cols, row + 1, col, 1.0);
     }
     if !options.diagonal {
         return;
     }
     let cut = options.corner_cutting;
     let diagonals = [
-        (row > 0 && col > 0, up, left, index.wrapping_sub(cols + 1)),
-        (row > 0 && col + 1 < cols, up, right, index.wrapping_sub(cols).wrapping_add(1)),
-        (row + 1 < rows && col > 0, down, left, index + cols - 1),
-        (row + 1 < rows && col + 1 < cols, down, right, index + cols + 1),
+        (row > 0 && col > 0, up, left, index.wrapping_sub(cols + 1), row.wrapping_sub(1), col.wrapping_sub(1)),
+        (row > 0 && col + 1 < cols, up, right, index.wrapping_sub(cols).wrapping_add(1), row.wrapping_sub(1), col + 1),
+        (row + 1 < rows && col > 0, down, left, index + cols - 1, row + 1, col.wrapping_sub(1)),
+        (row + 1 < rows && col + 1 < cols, down, right, index + cols + 1, row + 1, col + 1),
     ];
-    for (inside, side_a, side_b, next) in diagonals {
+    for (inside, side_a, side_b, next, next_row, next_col) in diagonals {
         if inside && (cut || (side_a && side_b)) && model.passable(next) {
-            visit(next, SQRT_2);
+            visit(next, next_row, next_col, SQRT_2);
         }
     }
 }
@@ -403,28 +413,34 @@ impl BitSet {
     }
 }
 
-/// Open-list entry, ordered by (f, h, index); wrapped in `Reverse` for a min-heap. f ≥ 0, so the bits
-/// of an f64 order as the number; h is only a tie-breaker, so f32 precision is enough for it.
-type Entry = Reverse<(u64, u64)>;
+/// Open-list entry: f, h and the cell index packed in one u128 (f in the top 64 bits, then h as f32,
+/// then the index), so one integer comparison orders by (f, h, index); wrapped in `Reverse` for a
+/// min-heap. f ≥ 0, so the bits of an f64 order as the number; h is only a tie-breaker, so f32
+/// precision is enough for it.
+type Entry = Reverse<u128>;
 
 #[inline(always)]
 fn entry(f: f64, h: f64, index: usize) -> Entry {
-    Reverse((f.to_bits(), ((h as f32).to_bits() as u64) << 32 | index as u64))
+    Reverse((f.to_bits() as u128) << 64 | ((h as f32).to_bits() as u128) << 32 | index as u128)
 }
 
 #[inline(always)]
 fn entry_index(entry: &Entry) -> usize {
-    (entry.0 .1 & 0xffff_ffff) as usize
+    (entry.0 & 0xffff_ffff) as usize
+}
+
+#[cfg(test)]
+#[inline(always)]
+fn entry_f(entry: &Entry) -> f64 {
+    f64::from_bits((entry.0 >> 64) as u64)
 }
 
 struct Search {
     rows: usize,
     cols: usize,
-    /// g-cost of each cell, valid where `parent` is non-zero.
-    g: Vec<f64>,
-    /// 1 + index of the predecessor (the start is its own); 0 = never reached.
-    parent: Vec<u32>,
-    closed: BitSet,
+    /// One 16-byte slot per cell, so a relaxation touches one cache line: `[g-cost bits, (closed << 32)
+    /// | (1 + predecessor index)]`; all zero = never reached (the start is its own predecessor).
+    nodes: Vec<[u64; 2]>,
     open: BinaryHeap<Entry>,
     expansions: usize,
     goal: (usize, f64),
@@ -437,9 +453,7 @@ impl Search {
         Self {
             rows,
             cols,
-            g: vec![0.0; len],
-            parent: vec![0; len],
-            closed: BitSet::new(len),
+            nodes: vec![[0; 2]; len],
             open: BinaryHeap::new(),
             expansions: 0,
             goal: (0, 0.0),
@@ -448,8 +462,7 @@ impl Search {
     }
 
     #[inline(always)]
-    fn heuristic(&self, index: usize, goal_row: usize, goal_col: usize) -> f64 {
-        let (row, col) = (index / self.cols, index % self.cols);
+    fn heuristic(&self, row: usize, col: usize, goal_row: usize, goal_col: usize) -> f64 {
         octile(row.abs_diff(goal_row), col.abs_diff(goal_col), self.diagonal)
     }
 
@@ -467,11 +480,11 @@ impl Search {
                 expansions: self.expansions,
             });
         }
-        self.goal = (goal, self.g[goal]);
+        self.goal = (goal, self.g(goal));
         let mut corners = vec![goal];
         let mut index = goal;
         while index != start {
-            index = self.parent[index] as usize - 1;
+            index = self.parent(index);
             corners.push(index);
         }
         corners.reverse();
@@ -493,9 +506,8 @@ impl Search {
     }
 
     fn start(&mut self, start: usize, goal_row: usize, goal_col: usize) {
-        self.g[start] = 0.0;
-        self.parent[start] = start as u32 + 1;
-        let h = self.heuristic(start, goal_row, goal_col);
+        self.nodes[start] = [0.0f64.to_bits(), start as u64 + 1];
+        let h = self.heuristic(start / self.cols, start % self.cols, goal_row, goal_col);
         self.open.push(entry(h, h, start));
     }
 
@@ -504,7 +516,7 @@ impl Search {
     fn pop(&mut self, options: &PlanOptions) -> Result<Option<usize>, PlanError> {
         while let Some(top) = self.open.pop() {
             let index = entry_index(&top);
-            if self.closed.get(index) {
+            if self.nodes[index][1] >> 32 != 0 {
                 continue;
             }
             if let Some(limit) = options.max_expansions {
@@ -512,22 +524,34 @@ impl Search {
                     return Err(PlanError::ExpansionLimit { limit });
                 }
             }
-            self.closed.set(index);
+            self.nodes[index][1] |= 1 << 32;
             return Ok(Some(index));
         }
         Ok(None)
     }
 
     #[inline(always)]
-    fn relax(&mut self, from: usize, to: usize, step: f64, goal_row: usize, goal_col: usize) {
-        if self.closed.get(to) {
+    fn g(&self, index: usize) -> f64 {
+        f64::from_bits(self.nodes[index][0])
+    }
+
+    #[inline(always)]
+    fn parent(&self, index: usize) -> usize {
+        (self.nodes[index][1] as u32) as usize - 1
+    }
+
+    /// Offers `to` (at `to_row`, `to_col`) the path through `from`, whose g-cost is `from_g`.
+    #[inline(always)]
+    #[allow(clippy::too_many_arguments)]
+    fn relax(&mut self, from: usize, from_g: f64, to: usize, to_row: usize, to_col: usize, step: f64, goal_row: usize, goal_col: usize) {
+        let slot = self.nodes[to];
+        if slot[1] >> 32 != 0 {
             return;
         }
-        let g = self.g[from] + step;
-        if self.parent[to] == 0 || g < self.g[to] {
-            self.g[to] = g;
-            self.parent[to] = from as u32 + 1;
-            let h = self.heuristic(to, goal_row, goal_col);
+        let g = from_g + step;
+        if slot[1] == 0 || g < f64::from_bits(slot[0]) {
+            self.nodes[to] = [g.to_bits(), from as u64 + 1];
+            let h = self.heuristic(to_row, to_col, goal_row, goal_col);
             self.open.push(entry(g + h, h, to));
         }
     }
@@ -541,9 +565,10 @@ impl Search {
                 return Ok(true);
             }
             self.expansions += 1;
-            for_each_neighbour(model, rows, cols, index, options, |next, length| {
+            let g = self.g(index);
+            for_each_neighbour(model, rows, cols, index, index / cols, index % cols, options, |next, row, col, length| {
                 let step = length * model.factor(next);
-                self.relax(index, next, step, goal_row, goal_col);
+                self.relax(index, g, next, row, col, step, goal_row, goal_col);
             });
         }
         Ok(false)
@@ -668,14 +693,15 @@ impl Search {
             }
             self.expansions += 1;
             let (row, col) = ((index / cols) as isize, (index % cols) as isize);
-            let parent = self.parent[index] as usize - 1;
+            let parent = self.parent(index);
             let parent = (parent != index).then(|| ((parent / cols) as isize, (parent % cols) as isize));
             self.directions(model, row, col, parent, &mut directions);
             for &(dr, dc) in &directions {
                 if let Some((jr, jc)) = self.jump(model, row, col, dr, dc, goal_cell) {
                     let next = jr as usize * cols + jc as usize;
                     let length = octile(row.abs_diff(jr), col.abs_diff(jc), true);
-                    self.relax(index, next, length, goal_row, goal_col);
+                    let g = self.g(index);
+                    self.relax(index, g, next, jr as usize, jc as usize, length, goal_row, goal_col);
                 }
             }
         }
@@ -829,11 +855,11 @@ mod tests {
         heap.push(entry(0.0, 0.0, start));
         while let Some(top) = heap.pop() {
             let index = entry_index(&top);
-            let d = f64::from_bits(top.0 .0);
+            let d = entry_f(&top);
             if d > dist[index] {
                 continue;
             }
-            for_each_neighbour(&model, rows, cols, index, options, |next, length| {
+            for_each_neighbour(&model, rows, cols, index, index / cols, index % cols, options, |next, _, _, length| {
                 if d + length < dist[next] {
                     dist[next] = d + length;
                     heap.push(entry(d + length, 0.0, next));
