@@ -1,6 +1,6 @@
 """Type stubs for the compiled core `afdsc._core` (Rust, pyo3)."""
 
-from typing import Dict, Optional, Sequence, Union, overload
+from typing import Dict, Optional, Sequence, Tuple, Union, overload
 
 import numpy as np
 import numpy.typing as npt
@@ -181,3 +181,34 @@ class Plant:
     @property
     def time(self) -> float: ...
     def __len__(self) -> int: ...
+
+class NoPathError(RuntimeError):
+    """No path joins the start to the goal on this grid."""
+
+class ExpansionLimitError(NoPathError):
+    """The search gave up after max_expansions expansions."""
+
+class PlanResult:
+    @property
+    def path(self) -> npt.NDArray[np.int64]:
+        """(K, 2) array of (row, col), start and reached goal included."""
+    @property
+    def cost(self) -> float: ...
+    @property
+    def expansions(self) -> int: ...
+    @property
+    def goal(self) -> Tuple[int, int]: ...
+
+def plan(
+    grid: Union[npt.NDArray[np.bool_], npt.NDArray[np.uint8]],
+    start: Sequence[int],
+    goal: Sequence[int],
+    *,
+    diagonal: bool = True,
+    corner_cutting: bool = False,
+    algorithm: str = "astar",
+    cost_multiplier: float = 2.0,
+    allow_unknown: bool = False,
+    goal_tolerance: float = 0.0,
+    max_expansions: Optional[int] = None,
+) -> PlanResult: ...

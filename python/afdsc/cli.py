@@ -28,18 +28,24 @@ def _version() -> str:
     return f"afdsc {__version__}"
 
 
+def _lazy(module: str, function: str) -> Callable:
+    """A verb's function, imported when the verb runs, so `afdsc --help` loads neither NumPy nor SciPy."""
+
+    def call(*args):
+        import importlib
+
+        return getattr(importlib.import_module(module), function)(*args)
+
+    return call
+
+
 # (name, help, add_arguments, run); each verb's functions live beside the code they drive.
 _VERBS: List["tuple[str, str, Callable[[argparse.ArgumentParser], None], Verb]"] = [
     ("simulate", "run a simulation scenario of the paper's study (contract v1) and write metrics.json + plots",
-     lambda parser: _simulate().add_arguments(parser), lambda args: _simulate().run_command(args)),
+     _lazy("afdsc.sim.scenarios", "add_arguments"), _lazy("afdsc.sim.scenarios", "run_command")),
+    ("plan", "plan a path on a ROS map (YAML + image) and write it as JSON and PNG",
+     _lazy("afdsc.planning", "add_arguments"), _lazy("afdsc.planning", "run")),
 ]
-
-
-def _simulate():
-    # imported when the verb runs, so that `afdsc --help` does not load NumPy and the plant
-    from afdsc.sim import scenarios
-
-    return scenarios
 
 
 def main(argv: Optional[List[str]] = None) -> int:
