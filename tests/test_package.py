@@ -24,6 +24,10 @@ def stub_classes():
     return classes, functions
 
 
+def tree_functions():
+    return [node for node in ast.parse(STUB.read_text()).body if isinstance(node, ast.FunctionDef)]
+
+
 def test_py_typed_and_stub_are_installed():
     assert Path(afdsc.__file__).with_name("py.typed").exists()
     assert STUB.exists()
@@ -32,11 +36,18 @@ def test_py_typed_and_stub_are_installed():
 def test_every_stubbed_name_exists_in_the_module_and_back():
     classes, functions = stub_classes()
     public = {name for name in dir(_core) if not name.startswith("_")}
-    module_classes = {n for n in public if inspect.isclass(getattr(_core, n)) and not issubclass(getattr(_core, n), BaseException)}
+    module_classes = {n for n in public if inspect.isclass(getattr(_core, n))}
     assert set(classes) == module_classes
+    module_functions = {n for n in public if inspect.isbuiltin(getattr(_core, n))}
+    assert functions == module_functions
     for name in functions:
-        assert callable(getattr(_core, name))
+        stub = next(n for n in tree_functions() if n.name == name)
+        stub_args = [a.arg for a in stub.args.args + stub.args.kwonlyargs]
+        for arg in stub_args:
+            assert arg in getattr(_core, name).__text_signature__, f"{name}({arg})"
     for cls, members in classes.items():
+        if issubclass(getattr(_core, cls), BaseException):
+            continue
         real = {m for m in dir(getattr(_core, cls)) if not m.startswith("_") or m == "__len__"}
         assert members <= real, f"{cls}: stubbed but missing {members - real}"
         missing = {m for m in real if not m.startswith("_")} - members
@@ -49,6 +60,8 @@ def test_constructor_keywords_match_the_stub():
         if not isinstance(node, ast.ClassDef):
             continue
         init = next((i for i in node.body if isinstance(i, ast.FunctionDef) and i.name == "__init__"), None)
+        if init is None:  # made only by the module (PlanResult, the exceptions)
+            continue
         stub_args = [a.arg for a in init.args.args[1:] + init.args.kwonlyargs]
         text_signature = getattr(_core, node.name).__text_signature__
         for arg in stub_args:
