@@ -481,6 +481,11 @@ class Deframer:
             start = end + 1
         return frames
 
+    def discard_partial(self) -> None:
+        """Forget a half-received chunk without counting it (after a reconnection it is not a line error)."""
+        self._buf.clear()
+        self._overflowing = False
+
     def _append(self, part: bytes) -> None:
         if self._overflowing:
             self.bytes_discarded += len(part)
