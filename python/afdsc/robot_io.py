@@ -23,6 +23,8 @@ import atexit
 import collections
 import logging
 import math
+import os
+import select
 import threading
 import time
 import weakref
@@ -91,7 +93,8 @@ class LinkStats:
     out_of_order: int
     telemetry_received: int
     frames_sent: int
-    send_failures: int  # frames not written (port down, write timeout)
+    send_failures: int  # frames not (wholly) written: port down, or not drained within write_timeout
+    torn_frames: int  # of those, frames cut short half-way (the board resyncs on the next one)
     bytes_received: int
     bytes_sent: int
     disconnects: int
@@ -344,15 +347,44 @@ class RobotLink:
             if before_write is not None:
                 before_write(seq, time.perf_counter())
             try:
-                ser.write(wire)
+                written = self._write_all(ser, wire)
             except (serial.SerialException, OSError, TypeError, AttributeError) as exc:
-                # A write timeout may leave half a frame on the line; the next frame's leading zero resyncs.
                 self._n["send_failures"] += 1
                 log.debug("write to %s failed: %s", self.url, exc)
                 return None
+            self._n["bytes_sent"] += written
+            if written < len(wire):
+                # Half a frame may be on the line; the next frame's leading zero resyncs the board.
+                self._n["send_failures"] += 1
+                self._n["torn_frames"] += written > 0
+                return None
             self._n["frames_sent"] += 1
-            self._n["bytes_sent"] += len(wire)
             return seq
+
+    def _write_all(self, ser: serial.SerialBase, wire: bytes) -> int:
+        """Write ``wire`` within ``write_timeout``; return how many bytes went out.
+
+        On a POSIX port we write the (non-blocking) fd ourselves: pyserial's ``write`` with a timeout can raise
+        "Write timeout" *after* the whole frame went out (it checks the clock after each ``os.write``), which
+        would make the sent/failed counts lie under CPU contention.
+        """
+        fd = getattr(ser, "fd", None)
+        if not isinstance(fd, int):
+            return ser.write(wire) or len(wire)  # socket://, loop://: pyserial's own write
+        deadline = time.perf_counter() + self.config.write_timeout
+        view = memoryview(wire)
+        written = 0
+        while written < len(wire):
+            try:
+                written += os.write(fd, view[written:])
+            except (BlockingIOError, InterruptedError):
+                pass
+            if written < len(wire):
+                left = deadline - time.perf_counter()
+                if left <= 0:
+                    break
+                select.select([], [fd], [], left)
+        return written
 
     def send_wheel_command(self, right: float, left: float,
                            mode: proto.CommandMode = proto.CommandMode.TORQUE) -> Optional[int]:
@@ -460,7 +492,7 @@ class RobotLink:
             frames_ok=d.frames_ok, crc_errors=d.crc_errors, decode_errors=d.decode_errors, malformed=d.malformed,
             resyncs=d.resyncs, bytes_discarded=d.bytes_discarded, sequence_gaps=self._rx_seq.lost,
             out_of_order=self._rx_seq.out_of_order, telemetry_received=n["telemetry_received"],
-            frames_sent=n["frames_sent"], send_failures=n["send_failures"], bytes_received=n["bytes_received"],
+            frames_sent=n["frames_sent"], send_failures=n["send_failures"], torn_frames=n["torn_frames"], bytes_received=n["bytes_received"],
             bytes_sent=n["bytes_sent"], disconnects=n["disconnects"], reconnects=n["reconnects"],
             stale_commands=n["stale_commands"], rtt_count=len(rtt), rtt_median=_percentile(rtt, 0.5),
             rtt_p99=_percentile(rtt, 0.99), heartbeat_rtt_median=_percentile(hb, 0.5),
