@@ -685,7 +685,7 @@ class Stm32Emulator:
                 if data and not silent:
                     self._receive(data, now)
             self.board.advance(now)
-            if not silent and self.board.idle_telemetry_due(now):
+            if not silent and self.port.connected and self.board.idle_telemetry_due(now):
                 self._send(self.board.telemetry(now), now)
             self._release_delayed(now)
             self._flush()
@@ -852,6 +852,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
     f.add_argument("--disconnect-for", type=float, default=0.5, help="... and replug after this long (s)")
     f.add_argument("--fault-direction", choices=("tx", "rx", "both"), default="both")
     f.add_argument("--fault-seed", type=int, default=0)
+    parser.add_argument("--realtime-priority", type=int, default=None, metavar="N",
+                        help="run under SCHED_FIFO priority N (1..99), as firmware is never descheduled")
     parser.add_argument("--record-tx", metavar="FILE", help="write every frame sent, before faults, to FILE")
     parser.add_argument("--stats-json", metavar="FILE", help="write the counters to FILE on exit")
     return parser
@@ -871,6 +873,11 @@ def main(args: argparse.Namespace) -> int:
     except ValueError as exc:
         print(f"afdsc emulate: {exc}", file=sys.stderr)
         return 2
+    if args.realtime_priority is not None:
+        try:
+            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(args.realtime_priority))
+        except (AttributeError, OSError, ValueError) as exc:
+            print(f"afdsc emulate: no real-time priority ({exc}); running without", file=sys.stderr)
     announce = lambda line: print(line, flush=True)  # noqa: E731 - a script reading our stdout needs the path now
     stats = run_emulator(tcp=args.tcp, link=args.link, duration=args.duration, config=config, faults=faults,
                          record_tx=args.record_tx, stats_json=args.stats_json, announce=announce)

@@ -54,6 +54,8 @@ class LinkConfig:
     heartbeat_interval: Optional[float] = None  # s; if set, the reader thread sends heartbeats (RTT probe)
     final_stop: bool = True  # send an emergency stop when the link closes
     rtt_window: int = 200_000  # round-trip samples kept
+    realtime_priority: Optional[int] = None  # SCHED_FIFO priority (1..99) for the reader thread; needs root/CAP_SYS_NICE
+
 
     def __post_init__(self) -> None:
         if isinstance(self.baudrate, bool) or not isinstance(self.baudrate, int) or self.baudrate <= 0:
@@ -64,6 +66,24 @@ class LinkConfig:
             _positive("heartbeat_interval", self.heartbeat_interval)
         if isinstance(self.rtt_window, bool) or not isinstance(self.rtt_window, int) or self.rtt_window < 1:
             raise ValueError(f"rtt_window must be an int >= 1, got {self.rtt_window!r}")
+        if self.realtime_priority is not None and (
+                isinstance(self.realtime_priority, bool) or not isinstance(self.realtime_priority, int)
+                or not 1 <= self.realtime_priority <= 99):
+            raise ValueError(f"realtime_priority must be an int in [1, 99] or None, got {self.realtime_priority!r}")
+
+
+def set_realtime_priority(priority: int) -> bool:
+    """Put the calling thread under SCHED_FIFO at ``priority``; False (and a log line) where not permitted.
+
+    On a loaded machine the wake-up of a sleeping 1 kHz loop under the default scheduler can take milliseconds;
+    a real-time class removes that. Linux applies it to the calling thread only.
+    """
+    try:
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
+        return True
+    except (AttributeError, OSError) as exc:
+        log.warning("could not set SCHED_FIFO %d: %s", priority, exc)
+        return False
 
 
 def _positive(name: str, value: object) -> None:
@@ -252,6 +272,8 @@ class RobotLink:
 
     def _run(self) -> None:
         c = self.config
+        if c.realtime_priority is not None:
+            set_realtime_priority(c.realtime_priority)
         ever_connected = False
         next_heartbeat = time.perf_counter()
         while not self._stopping.is_set():
