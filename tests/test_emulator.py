@@ -293,17 +293,21 @@ def test_delays_keep_order(tmp_path):
 
 
 def test_pause_goes_silent_while_the_watchdog_keeps_running(tmp_path):
-    emu, _ = fault_emulator(tmp_path, FaultConfig(pause_at=0.0, pause_for=0.3))
+    emu, _ = fault_emulator(tmp_path, FaultConfig())
     host = RawHost(emu.port.url)
     try:
-        time.sleep(0.05)
+        host.send(p.WheelCommand(1.0, 1.0))
+        assert host.wait(lambda fs: any(isinstance(f.message, p.Telemetry) and f.message.ack_seq == 0 for f in fs))
+        emu.pause(1.0)  # long, so that even a starved test thread sends its command inside the pause
+        assert wait_for(lambda: emu.pauses == 1)
         host.pump()
         host.frames.clear()
         host.send(p.WheelCommand(1.0, 1.0))  # lost in the pause
-        host.wait(lambda fs: False, timeout=0.1)
+        host.wait(lambda fs: False, timeout=0.2)
         assert host.frames == []
-        assert host.wait(lambda fs: len(fs) > 0, timeout=2.0)  # talks again afterwards
-        assert emu.call(lambda b: b.commands_accepted) == 0
+        assert emu.call(lambda b: b.watchdog_trips) == 1  # the board ran on and cut the torque
+        assert host.wait(lambda fs: len(fs) > 0, timeout=3.0)  # talks again afterwards
+        assert emu.call(lambda b: b.commands_accepted) == 1
     finally:
         emu.stop()
         host.close()
@@ -315,8 +319,8 @@ def test_scheduled_disconnect_removes_the_link_and_brings_it_back(tmp_path):
     link = emu.port.link_path
     try:
         first = emu.port.path
-        assert wait_for(lambda: not os.path.lexists(link))
-        assert wait_for(lambda: os.path.lexists(link))
+        assert wait_for(lambda: emu.unplugs == 1)  # (the link's absence may be too brief to catch)
+        assert wait_for(lambda: os.path.lexists(link) and emu.port.connected)
         host = RawHost(link)
         assert host.wait(lambda fs: len(fs) > 0)
         host.close()

@@ -226,7 +226,8 @@ def test_random_noise_never_kills_the_reader(pty_pair):
 
 
 def test_stale_telemetry_commands_zero_and_reports_it(pty_pair):
-    with RobotLink(pty_pair.path, LinkConfig(final_stop=False, stale_after=0.05)) as link:
+    # stale_after is generous so a starved test thread cannot make the fresh case stale again
+    with RobotLink(pty_pair.path, LinkConfig(final_stop=False, stale_after=0.5)) as link:
         link.send_wheel_command(3.0, -3.0)  # no telemetry yet
         (f,) = pty_pair.read_frames(1)
         assert f.message == p.WheelCommand(0.0, 0.0) and link.stats().stale_commands == 1
