@@ -670,9 +670,9 @@ class Stm32Emulator:
             fds.append(fd)
         wfds = [fd] if (fd is not None and self._out) else []
         try:
-            readable, writable, _ = select.select(fds, wfds, [], timeout)
+            readable, _, _ = select.select(fds, wfds, [], timeout)  # writable: _flush tries anyway
         except (OSError, ValueError):  # the port fd was closed under us by an unplug
-            readable, writable = [], []
+            readable = []
         now = self.clock()
         with self._lock:
             if self._wake_r in readable:

@@ -38,6 +38,9 @@ from afdsc.protocol import ProtocolError  # noqa: F401 - re-exported: the link's
 
 log = logging.getLogger(__name__)
 
+__all__ = ["LinkConfig", "LinkError", "LinkStats", "ProtocolError", "RobotLink", "TelemetrySample",
+           "set_realtime_priority"]
+
 
 class LinkError(Exception):
     """The link could not do what was asked: not connected in time, no answer to a request."""
@@ -514,7 +517,8 @@ class RobotLink:
             frames_ok=d.frames_ok, crc_errors=d.crc_errors, decode_errors=d.decode_errors, malformed=d.malformed,
             resyncs=d.resyncs, bytes_discarded=d.bytes_discarded, sequence_gaps=self._rx_seq.lost,
             out_of_order=self._rx_seq.out_of_order, telemetry_received=n["telemetry_received"],
-            frames_sent=n["frames_sent"], send_failures=n["send_failures"], torn_frames=n["torn_frames"], bytes_received=n["bytes_received"],
+            frames_sent=n["frames_sent"], send_failures=n["send_failures"], torn_frames=n["torn_frames"],
+            bytes_received=n["bytes_received"],
             bytes_sent=n["bytes_sent"], disconnects=n["disconnects"], reconnects=n["reconnects"],
             stale_commands=n["stale_commands"], rtt_count=len(rtt), rtt_median=_percentile(rtt, 0.5),
             rtt_p99=_percentile(rtt, 0.99), heartbeat_rtt_median=_percentile(hb, 0.5),
