@@ -26,10 +26,11 @@ import threading
 import time
 from typing import Any, Dict, List
 
-HERE = os.path.dirname(os.path.abspath(__file__))
-SRC = os.path.join(os.path.dirname(HERE), "python")
-if os.path.isdir(os.path.join(SRC, "afdsc")) and SRC not in sys.path:
-    sys.path.insert(0, SRC)
+try:
+    import afdsc  # an installed afdsc (pip install . / maturin develop) or PYTHONPATH=python
+except ImportError:  # run from a checkout without either: use the source tree
+    sys.path.insert(0, os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "python"))
+    import afdsc
 
 from afdsc import protocol as p  # noqa: E402
 from afdsc.robot_io import LinkConfig, RobotLink, set_realtime_priority  # noqa: E402
@@ -48,7 +49,8 @@ def start_emulator(workdir: str, fault_args: List[str], realtime: bool) -> Dict[
     record = os.path.join(workdir, "tx.bin")
     stats = os.path.join(workdir, "emu.json")
     env = dict(os.environ)
-    env["PYTHONPATH"] = SRC + os.pathsep + env.get("PYTHONPATH", "")
+    # the emulator process imports afdsc from the same place as this one
+    env["PYTHONPATH"] = os.path.dirname(os.path.dirname(os.path.abspath(afdsc.__file__))) + os.pathsep + env.get("PYTHONPATH", "")
     cmd = [sys.executable, "-m", "afdsc.emulator", "--link", link, "--record-tx", record, "--stats-json", stats]
     if realtime:
         cmd += ["--realtime-priority", "50"]

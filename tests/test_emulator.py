@@ -364,3 +364,24 @@ def test_cli_functions(tmp_path, capsys):
     assert json.loads(stats_file.read_text())["tx_frames"] >= 1
     assert main(parser.parse_args(["--drop-rate", "3"])) == 2
     assert "drop_rate" in capsys.readouterr().err
+
+
+def _imports(module_file):
+    import ast
+    tree = ast.parse(open(module_file, encoding="utf-8").read())
+    names = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            names |= {a.name for a in node.names}
+        elif isinstance(node, ast.ImportFrom):
+            names |= {f"{node.module}.{a.name}" for a in node.names} | {node.module or ""}
+    return names
+
+
+def test_floors_emulator_uses_protocol_never_robot_io_and_protocol_does_no_io():
+    import afdsc.emulator
+    import afdsc.protocol
+    emu = _imports(afdsc.emulator.__file__)
+    assert "afdsc.protocol" in emu and not any("robot_io" in n for n in emu)
+    io_modules = {"os", "serial", "socket", "select", "threading", "time", "afdsc.robot_io", "afdsc.emulator"}
+    assert not (_imports(afdsc.protocol.__file__) & io_modules)

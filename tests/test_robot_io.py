@@ -16,6 +16,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
+import afdsc
 from afdsc import protocol as p
 from afdsc.emulator import EmulatedBoard, PtyPort, Stm32Emulator, TcpPort
 from afdsc.robot_io import LinkConfig, LinkError, RobotLink
@@ -303,8 +304,9 @@ CHILD = textwrap.dedent("""
 @pytest.mark.parametrize("how", ["atexit", "ctrl-c"])
 def test_final_stop_at_interpreter_exit_and_ctrl_c(pty_pair, how):
     env = dict(os.environ)
-    src = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "python")
-    env["PYTHONPATH"] = src + os.pathsep + env.get("PYTHONPATH", "")
+    # the child imports afdsc from wherever this process did (source tree or installed wheel)
+    here = os.path.dirname(os.path.dirname(os.path.abspath(afdsc.__file__)))
+    env["PYTHONPATH"] = here + os.pathsep + env.get("PYTHONPATH", "")
     child = subprocess.Popen([sys.executable, "-c", CHILD, pty_pair.path, how], stdout=subprocess.PIPE, env=env)
     try:
         assert child.stdout.readline().strip() == b"ready"
