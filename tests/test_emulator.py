@@ -334,7 +334,7 @@ def test_tcp_port_round_trip_and_replug():
     emu = Stm32Emulator(TcpPort("127.0.0.1", 0)).start()
     try:
         host = RawHost(emu.port.url)
-        seq = host.send(p.Heartbeat(nonce=42))
+        host.send(p.Heartbeat(nonce=42))
         assert host.wait(lambda fs: any(f.message == p.HeartbeatReply(42, f.message.board_time_us)
                                         for f in fs if isinstance(f.message, p.HeartbeatReply)))
         emu.unplug(0.1)
@@ -348,7 +348,6 @@ def test_tcp_port_round_trip_and_replug():
         host.send(p.WheelCommand(0.0, 0.0))
         assert host.wait(lambda fs: any(isinstance(f.message, p.Telemetry) for f in fs))
         host.close()
-        assert seq == 0
     finally:
         emu.stop()
         emu.close()

@@ -409,3 +409,14 @@ def test_exclusive_open(pty_pair):
     with RobotLink(pty_pair.path, LinkConfig(final_stop=False)):
         with pytest.raises(LinkError):
             RobotLink(pty_pair.path).open(wait=0.2)
+
+
+def test_a_failing_callback_does_not_kill_the_reader(pty_pair):
+    def boom(frame, received_at):
+        raise RuntimeError("user bug")
+
+    with RobotLink(pty_pair.path, LinkConfig(final_stop=False), on_frame=boom) as link:
+        pty_pair.send(p.Telemetry(0, 0, 0, 0, 0, 0.0, 0.0), seq=0)
+        pty_pair.send(p.Telemetry(1, 0, 0, 0, 0, 0.0, 0.0), seq=1)
+        assert wait_for(lambda: link.stats().telemetry_received == 2)
+        assert link._thread.is_alive()

@@ -344,7 +344,11 @@ class RobotLink:
                 waiter[1].append(msg)
                 waiter[0].set()
         if self.on_frame is not None:
-            self.on_frame(frame, now)
+            try:
+                self.on_frame(frame, now)
+            except Exception:  # a faulty callback must not kill the reader (and with it the telemetry)
+                self._n["callback_errors"] += 1
+                log.exception("on_frame callback failed")
 
     def _ack(self, ack_seq: int, now: float) -> None:
         """Pair a telemetry's ack_seq with the command it acknowledges (state lock held)."""
