@@ -304,3 +304,27 @@ def test_property_corrupted_stream_loses_only_touched_frames(sent, mutations, cu
     intact = [f for i, f in enumerate(sent) if i not in touched]
     assert [f for f in got if f in intact] == intact
     assert all(f in sent for f in got), "a corrupted frame was accepted"
+
+
+def test_the_docs_c_crc_matches(tmp_path):
+    """Compile the firmware CRC shown in docs/protocol.md and check it on the check string and every vector."""
+    import shutil
+    import subprocess
+
+    cc = shutil.which("cc") or shutil.which("gcc")
+    if cc is None:
+        pytest.skip("no C compiler")
+    code = re.search(r"```c\n(.*?)```", DOC.read_text(encoding="utf-8"), re.S).group(1)
+    bodies = [b"123456789"] + [raw[:-2] for _, _, _, raw, _ in VECTORS]
+    arrays = ",\n".join("{%d, {%s}}" % (len(b), ", ".join(str(x) for x in b)) for b in bodies)
+    program = (
+        "#include <stdint.h>\n#include <stddef.h>\n#include <stdio.h>\n" + code
+        + "struct v { size_t n; uint8_t d[64]; } vs[] = {" + arrays + "};\n"
+        + "int main(void) { for (size_t i = 0; i < sizeof vs / sizeof vs[0]; i++)"
+          " printf(\"%u\\n\", crc16_ccitt_false(vs[i].d, vs[i].n)); return 0; }\n"
+    )
+    (tmp_path / "crc.c").write_text(program)
+    subprocess.run([cc, "-std=c99", "-o", str(tmp_path / "crc"), str(tmp_path / "crc.c")], check=True)
+    out = subprocess.run([str(tmp_path / "crc")], check=True, capture_output=True, text=True).stdout.split()
+    assert [int(x) for x in out] == [p.crc16(b) for b in bodies]
+    assert int(out[0]) == 0x29B1
