@@ -302,7 +302,10 @@ def test_property_corrupted_stream_loses_only_touched_frames(sent, mutations, cu
     d = p.Deframer()
     got = _feed_in_pieces(d, bytes(stream), cuts)
     intact = [f for i, f in enumerate(sent) if i not in touched]
-    assert [f for f in got if f in intact] == intact
+    # A touched frame may still come out (two flips of one bit cancel), so the intact frames must be a
+    # subsequence of what came out, in order, rather than all of it.
+    remaining = iter(got)
+    assert all(any(g == f for g in remaining) for f in intact), "an untouched frame was lost"
     assert all(f in sent for f in got), "a corrupted frame was accepted"
 
 
