@@ -1,0 +1,182 @@
+"""The fixed-rate loop's deadline accounting (on a fake clock), its modes, and odometry fusion."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from afdsc.loop import (DeadlineStats, FixedRateLoop, LoopConfig, Odometry, OdometryConfig, OdometrySource,
+                        RobotState)
+
+
+class FakeClock:
+    """Time advances only when slept, when work is done, and by 1 µs per reading (so spinning ends)."""
+
+    def __init__(self):
+        self.now = 100.0
+
+    def clock(self):
+        self.now += 1e-6
+        return self.now
+
+    def sleep(self, seconds):
+        self.now += max(0.0, seconds)
+
+
+class Recorder:
+    def __init__(self):
+        self.sent = []
+
+    def read(self):
+        return RobotState(t=0.0, pose=np.zeros(3), velocity=np.zeros(2))
+
+    def send(self, torque):
+        self.sent.append(np.array(torque))
+
+
+def test_simulated_time_runs_ticks_at_k_ts_and_ends_with_a_zero_command():
+    io = Recorder()
+    times = []
+
+    def policy(tick, t, state):
+        times.append(t)
+        return None if tick == 50 else np.array([1.0, 2.0])
+
+    stats = FixedRateLoop(io, io, policy, LoopConfig(rate_hz=100.0)).run()
+    assert stats.ticks == 50
+    assert times == pytest.approx([k * 0.01 for k in range(51)])
+    assert len(io.sent) == 51 and np.array_equal(io.sent[-1], [0.0, 0.0])
+    assert np.array_equal(io.sent[0], [1.0, 2.0])
+
+
+def test_simulated_time_counts_ticks_whose_compute_exceeds_the_period():
+    fake = FakeClock()
+    io = Recorder()
+    compute = {3: 0.0015, 7: 0.004}  # s; everything else takes 0.1 ms
+
+    def policy(tick, t, state):
+        fake.now += compute.get(tick, 1e-4)
+        return np.zeros(2)
+
+    stats = FixedRateLoop(io, io, policy, LoopConfig(max_ticks=10), clock=fake.clock, sleep=fake.sleep).run()
+    assert stats.ticks == 10 and stats.misses == 2
+    assert stats.worst_lateness_s == pytest.approx(0.003, abs=1e-5)
+    assert stats.skipped_periods == 0  # simulated time never drops a period
+
+
+def test_real_time_accounts_misses_lateness_and_skipped_releases():
+    fake = FakeClock()
+    io = Recorder()
+    releases = []
+    compute = {5: 0.0035}  # tick 5 overruns its 1 ms by 2.5 ms: releases 6, 7 and 8 are gone
+
+    def policy(tick, t, state):
+        releases.append(t)
+        fake.now += compute.get(tick, 2e-4)
+        return np.zeros(2)
+
+    loop = FixedRateLoop(io, io, policy, LoopConfig(realtime=True, max_ticks=12), clock=fake.clock, sleep=fake.sleep)
+    stats = loop.run()
+    assert stats.ticks == 12 and stats.misses == 1
+    assert stats.worst_lateness_s == pytest.approx(0.0025, abs=2e-5)
+    assert stats.skipped_periods == 3
+    # ticks run at their releases: 0..5 ms, then 9 ms onwards
+    expected = [k * 1e-3 for k in range(6)] + [k * 1e-3 for k in range(9, 15)]
+    assert releases == pytest.approx(expected, abs=2e-5)
+    assert stats.wall_s == pytest.approx(0.0142, abs=1e-4)
+
+
+def test_real_time_on_the_real_clock_never_runs_ahead_of_the_schedule():
+    io = Recorder()
+    stats = FixedRateLoop(io, io, lambda k, t, s: np.zeros(2), LoopConfig(realtime=True, max_ticks=100)).run()
+    assert stats.ticks == 100
+    assert stats.wall_s >= 0.099  # 100 releases 1 ms apart cannot end sooner
+    assert stats.as_dict()["rate_hz"] == 1000.0
+
+
+def test_zero_command_is_sent_even_when_interrupted():
+    io = Recorder()
+
+    def policy(tick, t, state):
+        if tick == 3:
+            raise KeyboardInterrupt
+        return np.array([5.0, 5.0])
+
+    with pytest.raises(KeyboardInterrupt):
+        FixedRateLoop(io, io, policy).run()
+    assert np.array_equal(io.sent[-1], [0.0, 0.0])
+
+
+def test_stats_merge_adds_counts_and_keeps_the_worst():
+    a, b = DeadlineStats(1e-3, False), DeadlineStats(1e-3, False)
+    a.record(0, 2e-3, 1e-3)
+    b.record(0, 5e-4, -5e-4)
+    b.record(1, 4e-3, 3e-3)
+    merged = a.merge(b)
+    assert (merged.ticks, merged.misses) == (3, 2) and merged.worst_lateness_s == pytest.approx(3e-3)
+
+
+def test_bad_loop_configuration_names_the_field():
+    with pytest.raises(ValueError, match="rate_hz"):
+        LoopConfig(rate_hz=0.0)
+    with pytest.raises(ValueError, match="max_ticks"):
+        LoopConfig(max_ticks=0)
+
+
+# --- odometry --------------------------------------------------------------------------------------
+
+def counts_of(phi, ticks=12000):
+    return np.floor(np.asarray(phi) * ticks / (2 * math.pi))
+
+
+def drive(odometry, v, omega, seconds, dt=1e-3, gyro_bias=0.0, gyro_noise=0.0, seed=0):
+    """Exact unicycle of the axle midpoint; the odometry sees quantised counts and a biased noisy gyro."""
+    cfg = odometry.config
+    rng = np.random.default_rng(seed)
+    phi = np.zeros(2)
+    x = y = theta = 0.0
+    odometry.update(counts_of(phi), omega + gyro_bias, dt)
+    for _ in range(int(round(seconds / dt))):
+        phi += dt * np.array([(v + omega * cfg.half_track), (v - omega * cfg.half_track)]) / cfg.wheel_radius
+        x += v * dt * math.cos(theta + omega * dt / 2)
+        y += v * dt * math.sin(theta + omega * dt / 2)
+        theta += omega * dt
+        odometry.update(counts_of(phi), omega + gyro_bias + gyro_noise * rng.standard_normal(), dt)
+    a = cfg.offset
+    return np.array([x + a * math.cos(theta), y + a * math.sin(theta), theta])
+
+
+def test_odometry_straight_line_is_exact_to_the_encoder_resolution():
+    odometry = Odometry(OdometryConfig(), pose=(0.05, 0.0, 0.0))  # C of a robot at the origin facing +x
+    truth = drive(odometry, v=0.5, omega=0.0, seconds=4.0)
+    assert np.abs(odometry.pose - truth)[:2].max() < 1e-3
+    assert odometry.velocity[0] == pytest.approx(0.5, abs=0.04)  # one tick per ms is 3 cm/s
+
+
+def test_odometry_on_an_arc_follows_the_heading_despite_gyro_bias_and_noise():
+    config = OdometryConfig(bias_time_constant=2.0)
+    odometry = Odometry(config, pose=(0.05, 0.0, 0.0))
+    truth = drive(odometry, v=0.4, omega=0.5, seconds=10.0, gyro_bias=0.02, gyro_noise=0.01)
+    # while the bias estimate converges the heading takes a fixed offset of about g·b·τ = 0.036 rad, not a drift
+    error = math.atan2(math.sin(odometry.pose[2] - truth[2]), math.cos(odometry.pose[2] - truth[2]))
+    assert abs(error) < 0.05
+    assert np.hypot(*(odometry.pose[:2] - truth[:2])) < 0.05
+    assert odometry.bias == pytest.approx(0.02, abs=0.005)
+
+
+def test_odometry_source_fills_pose_and_velocity_from_counts():
+    class Counts:
+        def __init__(self):
+            self.t, self.phi = 0.0, np.zeros(2)
+
+        def read(self):
+            self.t += 1e-3
+            self.phi += 1e-3 * 0.5 / 0.06
+            return RobotState(t=self.t, wheel_counts=counts_of(self.phi), yaw_rate=0.0)
+
+    source = OdometrySource(Counts(), Odometry(pose=(0.05, 0.0, 0.0)), nominal_dt=1e-3)
+    for _ in range(1000):
+        state = source.read()
+    assert state.pose[0] == pytest.approx(0.55, abs=2e-3) and state.velocity is not None
