@@ -29,7 +29,18 @@ def _version() -> str:
 
 
 # (name, help, add_arguments, run); each verb's functions live beside the code they drive.
-_VERBS: List["tuple[str, str, Callable[[argparse.ArgumentParser], None], Verb]"] = []
+_VERBS: List["tuple[str, str, Callable[[argparse.ArgumentParser], None], Verb]"] = [
+    ("demo", "the paper's room experiment (Table 3): plan, track, see the cartons, replan; cases A and B, "
+             "in simulation or over --serial; writes summary.json, PNGs and run.mcap",
+     lambda parser: _mission().add_arguments(parser), lambda args: _mission().run(args)),
+]
+
+
+def _mission():
+    # imported on first use, so that an import problem of the mission's stack names this verb only
+    from afdsc import mission
+
+    return mission
 
 
 def main(argv: Optional[List[str]] = None) -> int:
