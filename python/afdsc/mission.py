@@ -338,11 +338,11 @@ class SerialRobot:
     wraps this in :class:`afdsc.loop.OdometrySource`), wheel torques out. ``true_pose`` comes from an
     in-process emulator's plant when there is one (metrics and collision checks), else None."""
 
-    def __init__(self, link, emulated_plant=None):
+    def __init__(self, link, emulator=None):
         from afdsc import protocol
 
         self.link = link
-        self.plant = emulated_plant
+        self.emulator = emulator
         self._delta = protocol.encoder_delta
         self._counts = None
         self._raw = None
@@ -359,13 +359,15 @@ class SerialRobot:
         if self._raw is None:
             self._counts = np.zeros(2)
         else:  # unwrap the board's int32 counters
-            self._counts = self._counts + np.array([self._delta(int(self._raw[i]), int(raw[i])) for i in range(2)])
+            self._counts = self._counts + np.array([self._delta(int(raw[i]), int(self._raw[i])) for i in range(2)])
         self._raw = raw
         if self._last_board_us is not None:
             step = (tm.board_time_us - self._last_board_us) % _board_modulo()
             self._board_t += step * 1e-6
         self._last_board_us = tm.board_time_us
-        true_pose = self.plant.pose.copy() if self.plant is not None else None
+        # the emulator's thread steps its plant: read the true pose under the emulator's lock
+        true_pose = (None if self.emulator is None
+                     else np.array(self.emulator.call(lambda board: board.plant.pose), dtype=float))
         return RobotState(t=self._board_t, wheel_counts=self._counts.copy(), yaw_rate=float(tm.yaw_rate),
                           age=float(sample.age), true_pose=true_pose)
 
@@ -763,7 +765,7 @@ def run_serial(config: MissionConfig, room: RoomScenario, url: str, log: Optiona
             mission.initial_plan()
             if log is not None:
                 log.occupancy_grid(log_t0, room.known.data, room.resolution, room.origin, topic="/map")
-            robot = SerialRobot(link, plant)
+            robot = SerialRobot(link, emulator)
             odometry = Odometry(OdometryConfig(offset=mission.offset), room.start)
             source = OdometrySource(robot, odometry, config.ts)
             from concurrent.futures import ThreadPoolExecutor

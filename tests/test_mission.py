@@ -1,0 +1,148 @@
+"""The room experiment end to end: the demo in simulation (goal, no collision, one replan, outputs, MCAP
+read back), the pieces of a replanned reference, the footprint check, and the demo over a real pty."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+from mcap.reader import make_reader
+from mcap_ros2.decoder import DecoderFactory
+
+from afdsc import cli, mission
+from afdsc.planning import MotionLimits, point_c_reference
+
+
+@pytest.fixture(scope="module")
+def demo_dir(tmp_path_factory):
+    out = tmp_path_factory.mktemp("demo")
+    status = cli.main(["demo", "--case", "A", "--runs", "1", "--out", str(out), "--quiet"])
+    assert status == 0
+    return out
+
+
+def test_demo_reaches_the_goal_without_collision_after_replanning_around_the_cartons(demo_dir):
+    summary = json.loads((demo_dir / "summary.json").read_text())
+    assert summary["mode"] == "simulation"
+    run = summary["cases"]["A"]["runs"][0]
+    for key in ("x_e", "y_e", "theta_e", "replan_ms", "avoidance_time_s", "reached_goal", "collisions"):
+        assert key in run
+    assert run["reached_goal"] is True and run["final_distance_m"] <= summary["goal_tolerance_m"]
+    assert run["collisions"] == 0 and run["min_clearance_m"] > 0
+    # the cartons were seen (not on the map), the reference ahead was blocked, and the robot replanned
+    assert run["first_sight_s"] is not None and run["replans"] >= 1
+    assert run["avoidance_time_s"] > 0 and run["replan_ms"] > 0
+    assert run["obstacle_cells_marked"] > 0
+    # tracking stays at the millimetre scale (the paper's Table 3 is under 1 cm)
+    assert max(run["x_e"], run["y_e"]) < 0.02 and run["theta_e"] < 0.05
+    assert run["rms"]["x_e"] <= run["x_e"]
+    for name in ("mission_A.png", "errors_A.png", "torques_A.png", "run.mcap"):
+        assert (demo_dir / name).stat().st_size > 0
+
+
+def test_run_log_reads_back_with_topics_counts_and_timestamps(demo_dir):
+    summary = json.loads((demo_dir / "summary.json").read_text())
+    run = summary["cases"]["A"]["runs"][0]
+    with open(demo_dir / "run.mcap", "rb") as stream:
+        reader = make_reader(stream, decoder_factories=[DecoderFactory()])
+        counts, types, times = {}, {}, {}
+        for schema, channel, message, decoded in reader.iter_decoded_messages():
+            counts[channel.topic] = counts.get(channel.topic, 0) + 1
+            types[channel.topic] = schema.name
+            times.setdefault(channel.topic, []).append(message.log_time)
+            if channel.topic.endswith("/odom"):
+                stamp = decoded.header.stamp.sec * 1_000_000_000 + decoded.header.stamp.nanosec
+                assert stamp == message.log_time
+    prefix = "/A/run1"
+    assert types[f"{prefix}/map"] == "nav_msgs/msg/OccupancyGrid"
+    assert types[f"{prefix}/plan"] == "nav_msgs/msg/Path" and types[f"{prefix}/replan"] == "nav_msgs/msg/Path"
+    assert types[f"{prefix}/odom"] == "nav_msgs/msg/Odometry"
+    assert types[f"{prefix}/true_pose"] == "geometry_msgs/msg/PoseStamped"
+    assert types[f"{prefix}/scan"] == "sensor_msgs/msg/LaserScan"
+    assert types[f"{prefix}/wheel_torque"] == "std_msgs/msg/Float64MultiArray"
+    ticks = run["loop"]["ticks"]
+    assert counts[f"{prefix}/odom"] == math.ceil(ticks / 10)  # every 10th tick
+    assert counts[f"{prefix}/wheel_torque"] == counts[f"{prefix}/odom"]
+    assert counts[f"{prefix}/scan"] == math.ceil(ticks / 100)  # 10 Hz
+    assert counts[f"{prefix}/replan"] == run["replans"]
+    odom = np.array(times[f"{prefix}/odom"])
+    assert (np.diff(odom) == 10_000_000).all()  # 10 ms apart on the run's clock
+    scans = np.array(times[f"{prefix}/scan"])
+    assert (np.diff(scans) == 100_000_000).all()
+    assert abs((odom[-1] - odom[0]) * 1e-9 - run["duration_s"]) < 0.011
+
+
+def test_replanned_reference_pieces_are_continuous_and_feasible():
+    ts, a = 1e-3, 0.05
+    limits = MotionLimits(dt=ts, offset=a)
+    t = np.arange(0, 4.0 + ts / 2, ts)
+    v = np.minimum(0.5, 0.5 * t)
+    x = np.concatenate([[0.0], np.cumsum(v[:-1] * ts)])
+    straight = point_c_reference(t, x, np.zeros_like(t), np.zeros_like(t), v, np.zeros_like(t), a)
+    track = mission.ReferenceTrack(ts)
+    track.append("plan", straight)
+    k = 2500  # cruising at 0.5 m/s
+    brake = mission.braking_reference(track, k, limits.max_acceleration, a)
+    track.cut(k)
+    track.append("brake", brake)
+    turn = mission.turning_reference(float(brake.x[-1]), float(brake.y[-1]), 0.0, math.pi / 2, 1.0, 2.0, ts, a)
+    track.append("turn", turn)
+    arrays = track.arrays
+    # continuous: no jump of q_d larger than the top speed allows in one period
+    steps = np.abs(np.diff(arrays["q_d"], axis=0))
+    assert steps[:, :2].max() < 0.5 * ts * 1.01 + 1e-9 and steps[:, 2].max() < 1.0 * ts * 1.01
+    # the brake stops in v²/2a = 0.25 m and the turn ends at the new heading, at rest
+    assert brake.x[-1] - brake.x[0] == pytest.approx(0.25, abs=1e-3)
+    assert arrays["theta"][-1] == pytest.approx(math.pi / 2) and arrays["v"][-1] == 0 and arrays["omega"][-1] == 0
+    # feasible: q̇_d = H(q_d)·(v, ω) on every sample
+    th = arrays["theta"]
+    expected = np.column_stack([arrays["v"] * np.cos(th) - a * arrays["omega"] * np.sin(th),
+                                arrays["v"] * np.sin(th) + a * arrays["omega"] * np.cos(th), arrays["omega"]])
+    np.testing.assert_allclose(arrays["q_dot_d"], expected, atol=1e-12)
+    assert [kind for kind, _, _ in track.pieces] == ["plan", "brake", "turn"]
+
+
+def test_footprint_clearance_against_hand_computed_distances():
+    occupied = np.zeros((40, 40), bool)
+    occupied[20, 30] = True  # the square x ∈ [1.5, 1.55], y ∈ [1.0, 1.05]
+    centres = np.array([[1.0, 1.025], [1.2, 1.025], [1.5 - 0.35, 1.025], [1.52, 1.02]])
+    clearance = mission.footprint_clearance(centres, occupied, 0.05, (0.0, 0.0), radius=0.35)
+    assert clearance[0] == pytest.approx(0.5 - 0.35)
+    assert clearance[1] == pytest.approx(0.3 - 0.35)  # overlapping: a collision
+    assert clearance[2] == pytest.approx(0.0, abs=1e-12)
+    assert clearance[3] == pytest.approx(-0.35)  # the centre inside the cell
+
+
+def test_room_scenario_hides_the_cartons_from_the_map():
+    room = mission.load_room()
+    frame = room.known.frame
+    x_min, x_max, y_min, y_max = room.obstacles[0]
+    row, col = frame.world_to_cell((x_min + x_max) / 2, (y_min + y_max) / 2)
+    assert room.true_occupied[row, col] and room.known.data[row, col] == 0
+    assert (x_max - x_min, y_max - y_min) == pytest.approx((0.4, 0.6))
+    rows, cols = room.known.shape
+    assert (cols * frame.resolution, rows * frame.resolution) == pytest.approx((9.9, 6.4))
+
+
+def test_bad_mission_configuration_names_the_field():
+    with pytest.raises(ValueError, match="case"):
+        mission.MissionConfig(case="C")
+    with pytest.raises(ValueError, match="inflation_radius"):
+        mission.MissionConfig(robot_radius=0.5, inflation_radius=0.4)
+
+
+def test_demo_over_a_real_pty_against_the_emulator(tmp_path):
+    pytest.importorskip("afdsc.emulator")
+    # shortened: a goal in the corridor (a few seconds of real time); no cartons on the way
+    room = mission.load_room(goal=(-0.8, 2.0))
+    summary = mission.run_demo(["A"], 1, tmp_path, serial="emulator", room=room, quiet=True)
+    run = summary["cases"]["A"]["runs"][0]
+    assert summary["mode"] == "serial"
+    assert run["reached_goal"] is True and run["collisions"] == 0
+    link = run["link"]
+    assert link["frames_ok"] > 1000 and link["crc_errors"] == 0
+    assert run["loop"]["realtime"] is True and run["loop"]["ticks"] > 1000
+    assert "odometry" in run["pose_source"]
+    assert (tmp_path / "run.mcap").stat().st_size > 0
