@@ -217,14 +217,15 @@ class FixedRateLoop:
 @dataclass(frozen=True)
 class OdometryConfig:
     """Geometry of contract v1 by default; ``gyro_weight`` g of the complementary yaw-rate filter;
-    ``bias_time_constant`` of the gyro-bias estimate, s."""
+    ``bias_time_constant`` of the gyro-bias estimate, s (while it converges the heading takes a fixed
+    offset of about g·b·τ: 2 mrad for a 1 mrad/s bias)."""
 
     wheel_radius: float = 0.06
     half_track: float = 0.3
     offset: float = 0.05
     encoder_ticks: int = 12000
     gyro_weight: float = 0.9
-    bias_time_constant: float = 20.0
+    bias_time_constant: float = 2.0
 
     def __post_init__(self) -> None:
         for name in ("wheel_radius", "half_track", "bias_time_constant"):

@@ -508,6 +508,8 @@ class MissionRun:
         self._plan_future = None
         self._sense_future = None
         self._brake_ms = 0.0
+        self._next_log_tick = 0
+        self._next_scan_tick = 0
         self.worker = None  # set to a one-thread executor for real-time runs
         self.end_tick: Optional[int] = None
         self.samples: Dict[str, List] = {k: [] for k in ("t", "true", "measured", "ref", "torque")}
@@ -630,7 +632,9 @@ class MissionRun:
                           _decimate(np.column_stack([reference.x, reference.y, reference.theta])), "/replan")
 
     # -- the loop's policy ---------------------------------------------------------------------------
-    def __call__(self, tick: int, t: float, state: RobotState) -> Optional[np.ndarray]:
+    def __call__(self, loop_tick: int, t: float, state: RobotState) -> Optional[np.ndarray]:
+        # index the reference by time, not by the loop's count: a real-time loop skips late periods
+        tick = int(round(t / self.config.ts))
         if self._plan_future is not None and self._plan_future.done():
             self._finish_replan()
         if self._sense_future is not None and self._sense_future.done():
@@ -654,13 +658,15 @@ class MissionRun:
         if self._pending_route_tick is not None and tick >= self._pending_route_tick:
             self.back_on_route_tick = self._pending_route_tick
             self._pending_route_tick = None
-        if self.log is not None and tick % self.config.log_every == 0:
+        if self.log is not None and tick >= self._next_log_tick:
+            self._next_log_tick = tick - tick % self.config.log_every + self.config.log_every
             lt = self.log_t0 + t
             self.log.odometry(lt, state.pose, state.velocity)
             self.log.pose(lt, truth, "/true_pose")
             self.log.pose(lt, q_d, "/reference")
             self.log.wheel_torque(lt, torque)
-        if tick % self.lidar_every == 0 and self._sense_future is None:
+        if tick >= self._next_scan_tick and self._sense_future is None:
+            self._next_scan_tick = tick - tick % self.lidar_every + self.lidar_every
             # the lidar sits on the robot: it sees from the true pose (a real scanner does); over a link
             # with no simulator behind it, from the odometry estimate
             a = self.track.arrays
@@ -672,7 +678,7 @@ class MissionRun:
                 self._apply_sensing(tick, result)
                 if self._plan_future is not None:
                     self._finish_replan()
-        if self.progress is not None and tick % 500 == 0:
+        if self.progress is not None and loop_tick % 500 == 0:
             self.progress(t, self.track.end_time + self.config.settle_time)
         return torque
 
