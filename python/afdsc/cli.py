@@ -41,10 +41,15 @@ def _lazy(module: str, function: str) -> Callable:
 
 # (name, help, add_arguments, run); each verb's functions live beside the code they drive.
 _VERBS: List["tuple[str, str, Callable[[argparse.ArgumentParser], None], Verb]"] = [
+    ("demo", "the paper's room experiment (Table 3): plan, track, see the cartons, replan; cases A and B, "
+             "in simulation or over --serial; writes summary.json, PNGs and run.mcap",
+     _lazy("afdsc.mission", "add_arguments"), _lazy("afdsc.mission", "run")),
     ("simulate", "run a simulation scenario of the paper's study (contract v1) and write metrics.json + plots",
      _lazy("afdsc.sim.scenarios", "add_arguments"), _lazy("afdsc.sim.scenarios", "run_command")),
     ("plan", "plan a path on a ROS map (YAML + image) and write it as JSON and PNG",
      _lazy("afdsc.planning", "add_arguments"), _lazy("afdsc.planning", "run")),
+    ("emulate", "run the STM32 motor-board emulator on a pseudo-terminal or TCP port, with the plant behind it",
+     _lazy("afdsc.emulator", "add_arguments"), _lazy("afdsc.emulator", "main")),
 ]
 
 
