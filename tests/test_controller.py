@@ -26,7 +26,8 @@ CASES = {
 def make_pair(name):
     kwargs = dict(CASES[name])
     fuzzy_on = not name.startswith("dsc")
-    rust = afdsc.Controller(**kwargs, **({} if fuzzy_on else {"fuzzy": None}))
+    fuzzy = afdsc.FuzzyGain(preset="paper", e_range=0.05, de_range=0.5) if fuzzy_on else None
+    rust = afdsc.Controller(preset="paper", fuzzy=fuzzy, **kwargs)
     oracle_fuzzy = (PAPER_TABLE, 0.05, 0.5) if fuzzy_on else None
     return rust, OracleController(**kwargs, fuzzy=oracle_fuzzy)
 
@@ -66,6 +67,44 @@ def test_defaults_are_the_documented_ones():
     r = c.robot
     assert (r.mass, r.inertia, r.wheel_radius, r.half_track, r.offset, r.com_offset) == (10.0, 0.56, 0.06, 0.3, 0.05, 0.05)
     assert afdsc.Controller(fuzzy=None).config["fuzzy"] is False
+
+
+def test_default_gains_are_the_tuned_ones_kept_in_the_repository():
+    """Controller() is AFDSC-W as tuned for contract v1; the Rust default and tuned_gains.json must agree."""
+    import json
+    from pathlib import Path
+
+    import afdsc.sim
+
+    path = Path(afdsc.sim.__file__).with_name("tuned_gains.json")
+    tuned = json.loads(path.read_text())["variants"]["tuned"]["afdsc"]["gains"]
+    cfg = afdsc.Controller().config
+    for key in ("c1", "lam", "c2"):
+        assert cfg[key] == pytest.approx(tuned[key], rel=1e-15)
+    for key in ("filter_time", "heading_weight", "boundary_layer"):
+        assert cfg[key] == pytest.approx(tuned[key], rel=1e-15)
+    # the fuzzy gain: compare the control surface, which is what the table, universes and outputs make
+    fz = tuned["fuzzy"]
+    reference = afdsc.FuzzyGain(preset=fz["preset"], e_range=fz["e_range"], de_range=fz["de_range"],
+                                outputs=[fz["scale"] * z for z in (20, 25, 30, 35, 40)])
+    c = afdsc.Controller(torque_limit=1e6)
+    rng = np.random.default_rng(5)
+    for _ in range(20):
+        pose, vel = rng.normal(0, 0.03, 3), rng.normal(0, 0.03, 2)
+        c.step(pose, vel, [0.0, 0.0, 0.0], [0.0, 0.0, 0.0])
+        d = c.diagnostics
+        expected = [reference.evaluate(float(d["e1"][i]), float(d["e1_dot"][i])) for i in range(3)]
+        np.testing.assert_allclose(d["c3"], expected, rtol=1e-12)
+
+
+def test_paper_preset_is_the_printed_law():
+    cfg = afdsc.Controller(preset="paper").config
+    assert cfg["c1"] == [10.0] * 3 and cfg["lam"] == [10.0] * 3 and cfg["c2"] == [0.5] * 3
+    assert cfg["filter_time"] == 0.005 and cfg["heading_weight"] == 1.0 and cfg["boundary_layer"] == 0.0
+    # keywords override the preset
+    assert afdsc.Controller(preset="paper", heading_weight=0.01).config["heading_weight"] == 0.01
+    with pytest.raises(ValueError, match="preset"):
+        afdsc.Controller(preset="best")
 
 
 def test_step_returns_two_torques_within_the_limit():

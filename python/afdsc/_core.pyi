@@ -65,11 +65,16 @@ class FuzzyGain:
 _Fuzzy = Union[FuzzyGain, Sequence[FuzzyGain], None]
 
 class Controller:
-    """AFDSC for one robot (spec section 2); fuzzy=None gives fixed-gain DSC."""
+    """AFDSC for one robot (spec section 2); fuzzy=None gives fixed-gain DSC.
+
+    preset: "tuned" (the default: AFDSC-W tuned for contract v1) or "paper" (the paper's gains and printed
+    law); every other keyword overrides the preset's value.
+    """
 
     def __init__(
         self,
         *,
+        preset: Optional[str] = None,
         robot: Optional[Robot] = None,
         ts: Optional[float] = None,
         c1: Optional[_Gain] = None,
@@ -109,6 +114,7 @@ class BatchController:
         self,
         n: int,
         *,
+        preset: Optional[str] = None,
         robot: Optional[Robot] = None,
         ts: Optional[float] = None,
         c1: Optional[_Gain] = None,

@@ -14,7 +14,7 @@
 use nalgebra::{Matrix2, Vector2, Vector3};
 
 use crate::error::{require_finite, require_non_negative, require_positive, ParameterError};
-use crate::fuzzy::{FuzzyGain, RulePreset};
+use crate::fuzzy::{FuzzyGain, RulePreset, PAPER_OUTPUTS, PAPER_TABLE};
 use crate::model::{wrap_angle, RobotModel};
 
 /// Default fuzzy universes: an error of 5 cm (or 0.05 rad) and an error rate of 0.5 m/s (rad/s) reach
@@ -73,6 +73,38 @@ pub struct ControllerConfig {
     pub friction: FrictionEstimate,
 }
 
+/// Named gain sets: `tuned` (the default) and `paper`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum GainPreset {
+    /// AFDSC-W, tuned under contract v1 (docs/simulation.md): weighted left inverses, a boundary layer,
+    /// the paper's rule table on narrower universes with outputs scaled by 1.175.
+    Tuned,
+    /// The paper's gains and printed law: c1 = λ = 10, c2 = 0.5, T = 5 ms, w_θ = 1, sgn(S).
+    Paper,
+}
+
+impl GainPreset {
+    pub const NAMES: [&'static str; 2] = ["tuned", "paper"];
+
+    pub fn from_name(name: &str) -> Result<Self, ParameterError> {
+        match name {
+            "tuned" => Ok(Self::Tuned),
+            "paper" => Ok(Self::Paper),
+            other => Err(ParameterError::new(
+                "preset",
+                format!("unknown gain preset {other:?}; known presets: {}", Self::NAMES.join(", ")),
+            )),
+        }
+    }
+
+    pub fn config(self) -> ControllerConfig {
+        match self {
+            Self::Tuned => ControllerConfig::tuned(),
+            Self::Paper => ControllerConfig::paper(),
+        }
+    }
+}
+
 impl ControllerConfig {
     /// The paper's gains: c1 = λ = 10, c2 = 0.5, T = 5 ms, fuzzy `paper` table, w_θ = 1.
     pub fn paper() -> Self {
@@ -91,6 +123,26 @@ impl ControllerConfig {
             boundary_layer: 0.0,
             heading_weight: 1.0,
             friction: FrictionEstimate::default(),
+        }
+    }
+
+    /// AFDSC-W as tuned by `benchmarks/tune.py` for contract v1's nominal robot, Ts = 1 ms, τ limit
+    /// 10 N·m; the figures are `python/afdsc/sim/tuned_gains.json` (variant `tuned`, controller `afdsc`),
+    /// which a test keeps equal to these.
+    pub fn tuned() -> Self {
+        let scale = 1.1753336344737384;
+        let outputs = PAPER_OUTPUTS.map(|z| z * scale);
+        let gain = FuzzyGain::new(PAPER_TABLE, outputs, 0.024008528229022844, 0.025379783191254265)
+            .expect("tuned universes are positive");
+        Self {
+            c1: [12.331198622885504, 12.331198622885504, 30.20551133671017],
+            lam: [6.8709997964374905, 6.8709997964374905, 11.492131625148831],
+            c2: [2.3443269590466147; 3],
+            filter_time: 0.003338595535480031,
+            fuzzy: Some([gain.clone(), gain.clone(), gain]),
+            boundary_layer: 0.0022232673655788095,
+            heading_weight: 0.002594648868344424,
+            ..Self::paper()
         }
     }
 
@@ -116,7 +168,7 @@ impl ControllerConfig {
 
 impl Default for ControllerConfig {
     fn default() -> Self {
-        Self::paper()
+        Self::tuned()
     }
 }
 

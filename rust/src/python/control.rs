@@ -7,7 +7,7 @@ use pyo3::prelude::*;
 use pyo3::types::{PyDict, PySequence};
 
 use super::arrays::{is_scalar, matrix, per_axis, rows, vector};
-use crate::controller::{self, ControllerConfig, Diagnostics, FrictionEstimate, DEFAULT_ERROR_RANGE, DEFAULT_RATE_RANGE};
+use crate::controller::{self, ControllerConfig, Diagnostics, GainPreset, DEFAULT_ERROR_RANGE, DEFAULT_RATE_RANGE};
 use crate::error::ParameterError;
 use crate::fuzzy::{self, RulePreset, RuleTable, PAPER_OUTPUTS, SETS};
 use crate::model::RobotModel;
@@ -211,6 +211,7 @@ impl<'a, 'py> FromPyObject<'a, 'py> for FuzzyArg {
 /// Builds a configuration from keyword arguments; what is not given keeps the core's default.
 #[allow(clippy::too_many_arguments)]
 fn config_from(
+    preset: Option<&str>,
     robot: Option<PyRef<'_, Robot>>,
     ts: Option<f64>,
     c1: Option<&Bound<'_, PyAny>>,
@@ -225,7 +226,10 @@ fn config_from(
     friction_viscous: Option<&Bound<'_, PyAny>>,
     friction_coulomb: Option<&Bound<'_, PyAny>>,
 ) -> PyResult<ControllerConfig> {
-    let mut config = ControllerConfig::default();
+    let mut config = match preset {
+        None => ControllerConfig::default(),
+        Some(name) => GainPreset::from_name(name)?.config(),
+    };
     if let Some(robot) = robot {
         config.robot = robot.model;
     }
@@ -244,7 +248,7 @@ fn config_from(
     config.torque_limit = torque_limit.unwrap_or(config.torque_limit);
     config.boundary_layer = boundary_layer.unwrap_or(config.boundary_layer);
     config.heading_weight = heading_weight.unwrap_or(config.heading_weight);
-    let mut friction = FrictionEstimate::default();
+    let mut friction = config.friction;
     if let Some(value) = friction_viscous {
         friction.viscous = vector::<2>("friction_viscous", value)?;
     }
@@ -282,10 +286,11 @@ pub struct Controller {
 #[pymethods]
 impl Controller {
     #[new]
-    #[pyo3(signature = (*, robot=None, ts=None, c1=None, lam=None, c2=None, filter_time=None, fuzzy=FuzzyArg::Default,
+    #[pyo3(signature = (*, preset=None, robot=None, ts=None, c1=None, lam=None, c2=None, filter_time=None, fuzzy=FuzzyArg::Default,
         c3=None, torque_limit=None, boundary_layer=None, heading_weight=None, friction_viscous=None, friction_coulomb=None))]
     #[allow(clippy::too_many_arguments)]
     fn new(
+        preset: Option<&str>,
         robot: Option<PyRef<'_, Robot>>,
         ts: Option<f64>,
         c1: Option<&Bound<'_, PyAny>>,
@@ -300,7 +305,7 @@ impl Controller {
         friction_viscous: Option<&Bound<'_, PyAny>>,
         friction_coulomb: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<Self> {
-        let config = config_from(robot, ts, c1, lam, c2, filter_time, fuzzy, c3, torque_limit, boundary_layer,
+        let config = config_from(preset, robot, ts, c1, lam, c2, filter_time, fuzzy, c3, torque_limit, boundary_layer,
             heading_weight, friction_viscous, friction_coulomb)?;
         Ok(Self { inner: controller::Controller::new(config)? })
     }
@@ -388,11 +393,12 @@ pub struct BatchController {
 #[pymethods]
 impl BatchController {
     #[new]
-    #[pyo3(signature = (n, *, robot=None, ts=None, c1=None, lam=None, c2=None, filter_time=None, fuzzy=FuzzyArg::Default,
+    #[pyo3(signature = (n, *, preset=None, robot=None, ts=None, c1=None, lam=None, c2=None, filter_time=None, fuzzy=FuzzyArg::Default,
         c3=None, torque_limit=None, boundary_layer=None, heading_weight=None, friction_viscous=None, friction_coulomb=None))]
     #[allow(clippy::too_many_arguments)]
     fn new(
         n: usize,
+        preset: Option<&str>,
         robot: Option<PyRef<'_, Robot>>,
         ts: Option<f64>,
         c1: Option<&Bound<'_, PyAny>>,
@@ -407,7 +413,7 @@ impl BatchController {
         friction_viscous: Option<&Bound<'_, PyAny>>,
         friction_coulomb: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<Self> {
-        let config = config_from(robot, ts, c1, lam, c2, filter_time, fuzzy, c3, torque_limit, boundary_layer,
+        let config = config_from(preset, robot, ts, c1, lam, c2, filter_time, fuzzy, c3, torque_limit, boundary_layer,
             heading_weight, friction_viscous, friction_coulomb)?;
         Ok(Self { inner: controller::BatchController::new(n, config)? })
     }
