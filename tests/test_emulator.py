@@ -14,7 +14,7 @@ import serial
 
 from afdsc import protocol as p
 from afdsc.emulator import (
-    BoardConfig, EmulatedBoard, FaultConfig, IdealWheelPlant, IdealWheelPlantParams, PtyPort, Stm32Emulator, TcpPort,
+    BoardConfig, EmulatedBoard, FaultConfig, PtyPort, Stm32Emulator, TcpPort,
     add_arguments, main,
 )
 
@@ -32,30 +32,34 @@ def wait_for(predicate, timeout=3.0, step=0.002):
 # ---------------------------------------------------------------------------------------------- plant
 
 
-def test_plant_straight_line():
-    plant = IdealWheelPlant()
-    plant.step(np.array([1.0, 1.0]), 0.5)
-    # v̇ = 2τ/(r m) = 2/(0.06·10); ω stays 0
-    assert plant.v == pytest.approx(0.5 * 2 / 0.6)
-    assert plant.yaw_rate() == 0.0
-    assert plant.acceleration() == pytest.approx(2 / 0.6)
-    # distance = ½ a t², wheel angle = distance / r
-    assert plant.wheel_angles() == pytest.approx([0.5 * (2 / 0.6) * 0.25 / 0.06] * 2)
+class FixedWheels:
+    """A plant that holds its wheels where a test puts them: the board's arithmetic, not physics, is under test."""
+
+    def __init__(self, angles=(0.0, 0.0)):
+        self.angles = np.array(angles, dtype=float)
+
+    def step(self, wheel_torque, duration):
+        pass
+
+    def wheel_angles(self):
+        return self.angles
+
+    def yaw_rate(self):
+        return 0.0
+
+    def acceleration(self):
+        return 0.0
 
 
-def test_plant_spin_in_place_feels_centrifugal_push_forward():
-    plant = IdealWheelPlant()
-    plant.omega = 2.0
-    plant.step(np.zeros(2), 1e-3)
-    assert plant.acceleration() > 0  # d ω² with d = 0.05 > 0
-    plant2 = IdealWheelPlant()
-    plant2.step(np.array([1.0, -1.0]), 0.01)
-    assert plant2.yaw_rate() > 0 and plant2.wheel_angles()[0] > 0 > plant2.wheel_angles()[1]
+def test_default_plant_is_the_simulators_true_robot():
+    from afdsc.sim.plant import SingleRobotPlant
 
-
-def test_plant_params_validated():
-    with pytest.raises(ValueError, match="inertia"):
-        IdealWheelPlantParams(inertia=-1.0)
+    board = EmulatedBoard(now=0.0)
+    assert isinstance(board.plant, SingleRobotPlant)
+    cmd(board, 0.0, 1.0)
+    board.advance(0.05)
+    t = board.telemetry(0.05)
+    assert t.encoder_right > 0 and t.encoder_left > 0  # equal forward torque drives both wheels forward
 
 
 # ---------------------------------------------------------------------------------------------- board logic
@@ -125,11 +129,7 @@ def test_parameters():
 
 
 def test_encoders_count_12000_ticks_per_revolution():
-    class OneTurn(IdealWheelPlant):
-        def wheel_angles(self):
-            return np.array([2 * math.pi + 1e-9, -math.pi])
-
-    t = EmulatedBoard(plant=OneTurn(), now=0.0).telemetry(0.0)
+    t = EmulatedBoard(plant=FixedWheels([2 * math.pi + 1e-9, -math.pi]), now=0.0).telemetry(0.0)
     assert (t.encoder_right, t.encoder_left) == (12000, -6000)
 
 

@@ -3,8 +3,8 @@
 Floor 3: it uses :mod:`afdsc.protocol` for every byte and never :mod:`afdsc.robot_io`, so the host's link is tested
 against an independent peer. Three layers, each usable alone:
 
-* :class:`IdealWheelPlant` — a minimal plant (reduced dynamics, contract-v1 numbers, no friction) that implements
-  :class:`EmulatedPlant`; the real plant simulator (``afdsc.sim``) can be passed instead.
+* a plant behind the board: any :class:`afdsc.sim.plant.EmulatedPlant`; by default the simulator's true robot
+  (:class:`afdsc.sim.plant.SingleRobotPlant`, contract v1's case A plant, IMU with noise and bias).
 * :class:`EmulatedBoard` — the firmware's logic, driven by explicit timestamps (no I/O, no clock): decoding,
   command watchdog, emergency-stop latch, parameters, telemetry.
 * :class:`Stm32Emulator` — the board behind a pseudo-terminal (its path is printed) or a TCP port, with fault
@@ -34,106 +34,8 @@ from typing import Any, Callable, Deque, Dict, List, Optional, Tuple
 
 import numpy as np
 
-try:  # typing.Protocol is 3.8+, but keep the import soft for odd interpreters
-    from typing import Protocol
-except ImportError:  # pragma: no cover
-    Protocol = object  # type: ignore
-
 from afdsc import protocol as proto
-
-# ---------------------------------------------------------------------------------------------- plant
-
-
-class EmulatedPlant(Protocol):
-    """What the emulator needs from a plant. Wheel order is always [right, left]."""
-
-    def step(self, wheel_torque: "np.ndarray", duration: float) -> None:
-        """Advance by ``duration`` seconds holding ``wheel_torque`` (N·m) constant (zero-order hold)."""
-
-    def wheel_angles(self) -> "np.ndarray":
-        """Cumulative wheel angles [φ_right, φ_left], rad."""
-
-    def yaw_rate(self) -> float:
-        """Yaw rate as the IMU reports it, rad/s (noise, if any, is the plant's business)."""
-
-    def acceleration(self) -> float:
-        """Forward acceleration as the IMU reports it, m/s²."""
-
-
-@dataclass(frozen=True)
-class IdealWheelPlantParams:
-    """Contract-v1 geometry and nominal mass; ``max_step`` is the RK4 step."""
-
-    mass: float = 10.0  # m, kg
-    inertia: float = 0.56  # I, kg·m², about the axle midpoint
-    wheel_radius: float = 0.06  # r, m
-    half_track: float = 0.3  # L, m
-    com_offset: float = 0.05  # d, m, centre of mass ahead of the axle
-    max_step: float = 5e-4  # s
-
-    def __post_init__(self) -> None:
-        for name in ("mass", "inertia", "wheel_radius", "half_track", "max_step"):
-            value = getattr(self, name)
-            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
-                raise ValueError(f"{name} must be a finite number > 0, got {value!r}")
-        if not (isinstance(self.com_offset, (int, float)) and math.isfinite(self.com_offset)):
-            raise ValueError(f"com_offset must be finite, got {self.com_offset!r}")
-
-
-class IdealWheelPlant:
-    """The emulator's default plant: reduced dynamics with no friction, no slip and no sensor noise.
-
-        v̇ = (τ_r + τ_l)/(r m) + d ω²,   ω̇ = (L (τ_r − τ_l)/r − m d ω v) / I,   φ̇_r,l = (v ± L ω)/r
-
-    Kept deliberately small: it exists so the emulator runs without ``afdsc.sim``; it is not the study's plant.
-    """
-
-    def __init__(self, params: Optional[IdealWheelPlantParams] = None) -> None:
-        self.params = params or IdealWheelPlantParams()
-        self.v = 0.0
-        self.omega = 0.0
-        self.phi_right = 0.0
-        self.phi_left = 0.0
-        self._vdot = 0.0
-
-    def _derivs(self, v: float, w: float, tr: float, tl: float) -> Tuple[float, float]:
-        p = self.params
-        vdot = (tr + tl) / (p.wheel_radius * p.mass) + p.com_offset * w * w
-        wdot = (p.half_track * (tr - tl) / p.wheel_radius - p.mass * p.com_offset * w * v) / p.inertia
-        return vdot, wdot
-
-    def step(self, wheel_torque: "np.ndarray", duration: float) -> None:
-        if not (duration >= 0 and math.isfinite(duration)):
-            raise ValueError(f"duration must be a finite number >= 0, got {duration!r}")
-        tr, tl = float(wheel_torque[0]), float(wheel_torque[1])
-        p = self.params
-        n = max(1, int(math.ceil(duration / p.max_step)))
-        h = duration / n
-        for _ in range(n):
-            v, w = self.v, self.omega
-            a1, b1 = self._derivs(v, w, tr, tl)
-            a2, b2 = self._derivs(v + 0.5 * h * a1, w + 0.5 * h * b1, tr, tl)
-            a3, b3 = self._derivs(v + 0.5 * h * a2, w + 0.5 * h * b2, tr, tl)
-            a4, b4 = self._derivs(v + h * a3, w + h * b3, tr, tl)
-            dv = h * (a1 + 2 * a2 + 2 * a3 + a4) / 6
-            dw = h * (b1 + 2 * b2 + 2 * b3 + b4) / 6
-            # Wheel angles integrate v ± Lω; Simpson on the step's end points is exact for the RK4 polynomial's
-            # linear part and plenty for 12000-tick encoders.
-            mid_v, mid_w = v + 0.5 * dv, w + 0.5 * dw
-            self.phi_right += h * (mid_v + p.half_track * mid_w) / p.wheel_radius
-            self.phi_left += h * (mid_v - p.half_track * mid_w) / p.wheel_radius
-            self.v, self.omega = v + dv, w + dw
-        self._vdot = self._derivs(self.v, self.omega, tr, tl)[0]
-
-    def wheel_angles(self) -> "np.ndarray":
-        return np.array([self.phi_right, self.phi_left])
-
-    def yaw_rate(self) -> float:
-        return self.omega
-
-    def acceleration(self) -> float:
-        return self._vdot
-
+from afdsc.sim.plant import EmulatedPlant, SingleRobotPlant, contract_v1
 
 # ---------------------------------------------------------------------------------------------- board logic
 
@@ -177,7 +79,7 @@ class EmulatedBoard:
 
     def __init__(self, plant: Optional[EmulatedPlant] = None, config: Optional[BoardConfig] = None,
                  now: float = 0.0, torque_log_size: int = 0) -> None:
-        self.plant = plant if plant is not None else IdealWheelPlant()
+        self.plant = plant if plant is not None else SingleRobotPlant(contract_v1("A"))
         self.config = config or BoardConfig()
         self.watchdog_timeout = self.config.watchdog_timeout
         self.torque_limit = self.config.torque_limit
@@ -840,6 +742,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
     parser.add_argument("--watchdog-ms", type=float, default=100.0, help="command watchdog timeout (default 100)")
     parser.add_argument("--telemetry-ms", type=float, default=10.0, help="idle telemetry period (default 10)")
     parser.add_argument("--torque-limit", type=float, default=10.0, help="per-wheel torque limit, N·m (default 10)")
+    parser.add_argument("--case", choices=("A", "B", "B50"), default="A",
+                        help="the plant behind the board: contract v1's case A (10 kg), B (30 kg) or B50 (50 kg)")
+    parser.add_argument("--seed", type=int, default=0, help="seed of the plant's IMU noise (default 0)")
     f = parser.add_argument_group("fault injection")
     f.add_argument("--flip-rate", type=float, default=0.0, help="probability per byte of one flipped bit")
     f.add_argument("--drop-rate", type=float, default=0.0, help="probability per byte of losing it")
@@ -879,7 +784,8 @@ def main(args: argparse.Namespace) -> int:
         except (AttributeError, OSError, ValueError) as exc:
             print(f"afdsc emulate: no real-time priority ({exc}); running without", file=sys.stderr)
     announce = lambda line: print(line, flush=True)  # noqa: E731 - a script reading our stdout needs the path now
-    stats = run_emulator(tcp=args.tcp, link=args.link, duration=args.duration, config=config, faults=faults,
+    plant = SingleRobotPlant(contract_v1(args.case), seed=args.seed)
+    stats = run_emulator(tcp=args.tcp, link=args.link, duration=args.duration, plant=plant, config=config, faults=faults,
                          record_tx=args.record_tx, stats_json=args.stats_json, announce=announce)
     print(json.dumps(stats, sort_keys=True), flush=True)
     return 0
