@@ -50,6 +50,8 @@ _VERBS: List["tuple[str, str, Callable[[argparse.ArgumentParser], None], Verb]"]
      _lazy("afdsc.planning", "add_arguments"), _lazy("afdsc.planning", "run")),
     ("emulate", "run the STM32 motor-board emulator on a pseudo-terminal or TCP port, with the plant behind it",
      _lazy("afdsc.emulator", "add_arguments"), _lazy("afdsc.emulator", "main")),
+    ("bench", "a quick speed check of the installed package on this machine (controller, batch, A*, simulator)",
+     _lazy("afdsc.bench", "add_arguments"), _lazy("afdsc.bench", "run")),
 ]
 
 
