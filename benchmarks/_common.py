@@ -3,24 +3,13 @@
 from __future__ import annotations
 
 import platform
-import statistics
 import subprocess
-import time
 from pathlib import Path
-from typing import Callable, List
+from typing import List
+
+from afdsc.bench import median_seconds  # noqa: F401  (one timing helper for the verb and the scripts)
 
 ROOT = Path(__file__).resolve().parents[1]
-
-
-def median_seconds(run: Callable[[], object], repeats: int, inner: int = 1) -> float:
-    """Median over `repeats` of the mean time of `inner` back-to-back calls of `run`."""
-    samples: List[float] = []
-    for _ in range(repeats):
-        start = time.perf_counter()
-        for _ in range(inner):
-            run()
-        samples.append((time.perf_counter() - start) / inner)
-    return statistics.median(samples)
 
 
 def provenance() -> str:

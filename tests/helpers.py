@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import time
+
 import numpy as np
 
 A = 0.05  # point C offset of contract v1
@@ -30,3 +32,13 @@ def nominal_plant_step(q, v, tau, dt, substeps=10, mass=10.0, inertia=0.56, r=0.
         ])
         q, v = q + h * qdot, v + h * vdot
     return q, v
+
+
+def wait_for(predicate, timeout=3.0, step=0.002):
+    """Poll until predicate() is true; the timeout only bounds a hang, nothing is asserted about speed."""
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        if predicate():
+            return True
+        time.sleep(step)
+    return predicate()

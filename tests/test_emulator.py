@@ -13,20 +13,11 @@ import pytest
 import serial
 
 from afdsc import protocol as p
+from helpers import wait_for
 from afdsc.emulator import (
     BoardConfig, EmulatedBoard, FaultConfig, PtyPort, Stm32Emulator, TcpPort,
     add_arguments, main,
 )
-
-
-def wait_for(predicate, timeout=3.0, step=0.002):
-    """Poll until predicate() is true; the timeout only bounds a hang, nothing is asserted about speed."""
-    end = time.monotonic() + timeout
-    while time.monotonic() < end:
-        if predicate():
-            return True
-        time.sleep(step)
-    return predicate()
 
 
 # ---------------------------------------------------------------------------------------------- plant

@@ -18,6 +18,7 @@ from hypothesis import strategies as st
 
 import afdsc
 from afdsc import protocol as p
+from helpers import wait_for
 from afdsc.emulator import EmulatedBoard, PtyPort, Stm32Emulator, TcpPort
 from afdsc.robot_io import LinkConfig, LinkError, RobotLink
 
@@ -31,16 +32,6 @@ BOARD_TO_HOST = [
 HOST_TO_BOARD = [
     p.WheelCommand(0.0, 0.0), p.Heartbeat(nonce=1), p.ParamSet(1, 1.0), p.ParamGet(1), p.EmergencyStop(True),
 ]
-
-
-def wait_for(predicate, timeout=3.0, step=0.002):
-    """Poll until predicate() is true; the timeout only bounds a hang, nothing is asserted about speed."""
-    end = time.monotonic() + timeout
-    while time.monotonic() < end:
-        if predicate():
-            return True
-        time.sleep(step)
-    return predicate()
 
 
 class Pty:

@@ -17,7 +17,8 @@ import numpy as np
 import afdsc
 
 
-def _median_seconds(run: Callable[[], object], repeats: int, inner: int) -> float:
+def median_seconds(run: Callable[[], object], repeats: int, inner: int = 1) -> float:
+    """Median over `repeats` of the mean time of `inner` back-to-back calls of `run`."""
     samples = []
     for _ in range(repeats):
         start = time.perf_counter()
@@ -32,19 +33,19 @@ def measure(repeats: int = 7) -> List[Tuple[str, str]]:
     pose, vel = np.array([1.05, 1.95, 3.1]), np.array([1.2, 1.25])
     ref, ref_vel = np.array([1.0, 2.0, 3.09]), np.array([-1.25, 0.0, 1.2566])
     controller = afdsc.Controller()
-    t = _median_seconds(lambda: controller.step(pose, vel, ref, ref_vel), repeats, 10_000)
+    t = median_seconds(lambda: controller.step(pose, vel, ref, ref_vel), repeats, 10_000)
     rows.append(("Controller.step", f"{t * 1e6:.2f} µs"))
     for n in (100, 10_000):
         batch = afdsc.BatchController(n)
         rng = np.random.default_rng(0)
         arrays = [rng.normal(0, 0.1, (n, k)) for k in (3, 2, 3, 3)]
-        t = _median_seconds(lambda: batch.step(*arrays), repeats, max(1, 100_000 // n))
+        t = median_seconds(lambda: batch.step(*arrays), repeats, max(1, 100_000 // n))
         rows.append((f"BatchController.step, N = {n:,}", f"{n / t / 1e6:.2f} M robot-steps/s"))
     grid = np.random.default_rng(1).random((1000, 1000)) < 0.2
     grid[0, 0] = grid[-1, -1] = False
     try:
         result = afdsc.plan(grid, (0, 0), (999, 999))
-        t = _median_seconds(lambda: afdsc.plan(grid, (0, 0), (999, 999)), max(3, repeats // 2), 1)
+        t = median_seconds(lambda: afdsc.plan(grid, (0, 0), (999, 999)), max(3, repeats // 2), 1)
         rows.append(("plan, 1000 × 1000 random grid (20 % blocked)", f"{t * 1e3:.1f} ms, {result.expansions:,} expansions"))
     except afdsc.NoPathError:
         rows.append(("plan, 1000 × 1000 random grid (20 % blocked)", "no path on this draw"))

@@ -14,6 +14,8 @@ from typing import List, Sequence
 
 import numpy as np
 
+from afdsc.plots import save_figure
+
 
 def _pyplot():
     import matplotlib
@@ -63,7 +65,7 @@ def mission_figures(out_dir: str, room, records: Sequence, robot_radius: float) 
         ax.set_aspect("equal")
         ax.set_title(f"case {case}: A* plan, replans around the unknown cartons, driven trajectories")
         ax.legend(loc="upper right", fontsize=7, framealpha=0.9)
-        written.append(_save(fig, out_dir, f"mission_{case}.png"))
+        written.append(save_figure(fig, out_dir, f"mission_{case}.png"))
 
         fig, axes = plt.subplots(3, 1, figsize=(10, 7.5), sharex=True)
         for i, record in enumerate(runs):
@@ -79,7 +81,7 @@ def mission_figures(out_dir: str, room, records: Sequence, robot_radius: float) 
         axes[0].set_title(f"case {case}: error of the true pose of C against the tracked reference "
                           f"(dotted: replanning)")
         axes[-1].set_xlabel("t [s]")
-        written.append(_save(fig, out_dir, f"errors_{case}.png"))
+        written.append(save_figure(fig, out_dir, f"errors_{case}.png"))
 
         fig, ax = plt.subplots(figsize=(10, 4))
         record = runs[0]
@@ -92,18 +94,8 @@ def mission_figures(out_dir: str, room, records: Sequence, robot_radius: float) 
         ax.grid(True, alpha=0.3)
         ax.legend(fontsize=8)
         ax.set_title(f"case {case}, run 1: wheel torques")
-        written.append(_save(fig, out_dir, f"torques_{case}.png"))
+        written.append(save_figure(fig, out_dir, f"torques_{case}.png"))
     return written
-
-
-def _save(fig, out_dir: str, name: str) -> str:
-    path = os.path.join(out_dir, name)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    import matplotlib.pyplot as plt
-
-    plt.close(fig)
-    return path
 
 
 __all__ = ["mission_figures"]

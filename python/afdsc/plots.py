@@ -43,7 +43,7 @@ def tracking_figures(out_dir: str, t: np.ndarray, pose: np.ndarray, ref_pose: np
     ax.set_ylabel("y (m)")
     ax.set_title(title, fontsize=8)
     ax.legend(fontsize=8)
-    written.append(_save(fig, out_dir, "path.png"))
+    written.append(save_figure(fig, out_dir, "path.png"))
 
     fig, axes = plt.subplots(3, 1, figsize=(8, 7), sharex=True)
     for ax, i, label, scale, unit in zip(axes, range(3), ("e_x", "e_y", "e_θ"), (1e3, 1e3, 1e3), ("mm", "mm", "mrad")):
@@ -56,7 +56,7 @@ def tracking_figures(out_dir: str, t: np.ndarray, pose: np.ndarray, ref_pose: np
         ax.grid(alpha=0.3)
     axes[0].set_title(title + " (zoomed to t ≥ 2 s)", fontsize=8)
     axes[-1].set_xlabel("t (s)")
-    written.append(_save(fig, out_dir, "errors.png"))
+    written.append(save_figure(fig, out_dir, "errors.png"))
 
     fig, ax = plt.subplots(figsize=(8, 4))
     ax.plot(t, torque[:, robot, 0], lw=0.6, label="τ_right")
@@ -69,7 +69,7 @@ def tracking_figures(out_dir: str, t: np.ndarray, pose: np.ndarray, ref_pose: np
     ax.set_title(title, fontsize=8)
     ax.legend(fontsize=8)
     ax.grid(alpha=0.3)
-    written.append(_save(fig, out_dir, "torques.png"))
+    written.append(save_figure(fig, out_dir, "torques.png"))
 
     if c3 is not None:
         fig, ax = plt.subplots(figsize=(8, 4))
@@ -86,11 +86,12 @@ def tracking_figures(out_dir: str, t: np.ndarray, pose: np.ndarray, ref_pose: np
         ax.set_title(title, fontsize=8)
         ax.legend(fontsize=8)
         ax.grid(alpha=0.3)
-        written.append(_save(fig, out_dir, "c3.png"))
+        written.append(save_figure(fig, out_dir, "c3.png"))
     return written
 
 
-def _save(fig, out_dir: str, name: str) -> str:
+def save_figure(fig, out_dir: str, name: str) -> str:
+    """Writes `fig` as `out_dir/name` (PNG) and closes it; returns the path."""
     path = os.path.join(out_dir, name)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
@@ -100,4 +101,4 @@ def _save(fig, out_dir: str, name: str) -> str:
     return path
 
 
-__all__ = ["tracking_figures"]
+__all__ = ["save_figure", "tracking_figures"]
