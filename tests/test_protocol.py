@@ -287,6 +287,9 @@ def test_property_corrupted_stream_loses_only_touched_frames(sent, mutations, cu
     touched = set()
     # Positions refer to the clean stream; applying them from the highest down keeps the lower ones valid.
     placed = [(kind, pos % (len(stream) + (kind == "insert")), val) for kind, pos, val in mutations]
+    # One mutation per position: a second one at a dropped byte's position would land on its neighbour,
+    # which may belong to the next frame and so break the bookkeeping of what was touched.
+    placed = list({pos: (kind, pos, val) for kind, pos, val in reversed(placed)}.values())
     for kind, pos, val in sorted(placed, key=lambda m: -m[1]):
         for i, (s, e) in enumerate(spans):
             if (s <= pos < e) if kind != "insert" else (s < pos < e):
