@@ -487,6 +487,10 @@ class Stm32Emulator:
         os.set_blocking(self._wake_w, False)
         self._stop = threading.Event()
         self._thread: Optional[threading.Thread] = None
+        # Called as after_iteration(board, now) under the lock at the end of every loop pass, once the plant
+        # has been advanced to ``now``: test instrumentation (e.g. publishing the plant's true pose to another
+        # process), never part of what the firmware does.
+        self.after_iteration: Optional[Callable[["EmulatedBoard", float], None]] = None
         self._paused_until = -math.inf
         self._replug_at: Optional[float] = None
         self._start_time: Optional[float] = None
@@ -591,6 +595,8 @@ class Stm32Emulator:
                 self._send(self.board.telemetry(now), now)
             self._release_delayed(now)
             self._flush()
+            if self.after_iteration is not None:
+                self.after_iteration(self.board, now)
 
     def _receive(self, data: bytes, now: float) -> None:
         if self._rx_faults is not None:

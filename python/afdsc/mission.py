@@ -35,7 +35,7 @@ import sys
 import time
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import Dict, List, Optional, Sequence, Tuple
+from typing import Callable, Dict, List, Optional, Sequence, Tuple
 
 import numpy as np
 import yaml
@@ -139,6 +139,7 @@ class MissionConfig:
     log_every: int = 10
     pose_noise: Tuple[float, float] = (0.5e-3, 0.5e-3)
     lidar: LidarConfig = field(default_factory=LidarConfig)
+    switch_interval: Optional[float] = 2e-4
 
     def __post_init__(self) -> None:
         if self.case not in CASE_MASS:
@@ -335,14 +336,14 @@ class SimulatedRobot:
 
 class SerialRobot:
     """The robot behind a :class:`afdsc.robot_io.RobotLink`: encoders and IMU in (no pose: the loop
-    wraps this in :class:`afdsc.loop.OdometrySource`), wheel torques out. ``true_pose`` comes from an
-    in-process emulator's plant when there is one (metrics and collision checks), else None."""
+    wraps this in :class:`afdsc.loop.OdometrySource`), wheel torques out. ``truth()``, when given, returns
+    the emulated plant's true pose of C (metrics, lidar and collision checks, never control), else None."""
 
-    def __init__(self, link, emulator=None):
+    def __init__(self, link, truth: Optional[Callable[[], Optional[np.ndarray]]] = None):
         from afdsc import protocol
 
         self.link = link
-        self.emulator = emulator
+        self.truth = truth
         self._delta = protocol.encoder_delta
         self._counts = None
         self._raw = None
@@ -365,9 +366,7 @@ class SerialRobot:
             step = (tm.board_time_us - self._last_board_us) % _board_modulo()
             self._board_t += step * 1e-6
         self._last_board_us = tm.board_time_us
-        # the emulator's thread steps its plant: read the true pose under the emulator's lock
-        true_pose = (None if self.emulator is None
-                     else np.array(self.emulator.call(lambda board: board.plant.pose), dtype=float))
+        true_pose = None if self.truth is None else self.truth()
         return RobotState(t=self._board_t, wheel_counts=self._counts.copy(), yaw_rate=float(tm.yaw_rate),
                           age=float(sample.age), true_pose=true_pose)
 
@@ -742,21 +741,20 @@ def run_simulated(config: MissionConfig, room: RoomScenario, log: Optional[McapL
 
 def run_serial(config: MissionConfig, room: RoomScenario, url: str, log: Optional[McapLog] = None,
                log_t0: float = 0.0, progress=None) -> RunRecord:
-    """One run in real time over the serial link. ``url`` "emulator": an STM32 emulator in this process on
-    a real pseudo-terminal, with the case's plant behind it (its true pose gives the metrics); any other
-    pyserial URL: that board (metrics then use the odometry estimate, said in ``pose_source``)."""
+    """One run in real time over the serial link. ``url`` "emulator": an STM32 emulator in a child process
+    (:mod:`afdsc.emulator_process`: its own GIL) on a real pseudo-terminal, with the case's plant behind it;
+    its true pose, published through shared memory, gives the lidar, the collision check and the metrics.
+    Any other pyserial URL: that board (metrics then use the odometry estimate, said in ``pose_source``)."""
     from afdsc.robot_io import RobotLink
 
     emulator = None
-    plant = None
     if url == "emulator":
-        from afdsc.emulator import EmulatedBoard, PtyPort, Stm32Emulator
-        from afdsc.sim.plant import SingleRobotPlant, contract_v1
+        from afdsc.emulator_process import EmulatorProcess, room_plant_factory
 
-        plant = SingleRobotPlant(contract_v1("A").with_mass(config.mass), room.start, seed=config.seed)
-        emulator = Stm32Emulator(PtyPort(), EmulatedBoard(plant=plant, now=time.monotonic())).start()
-        url = emulator.port.url
+        emulator = EmulatorProcess(room_plant_factory(config.mass, room.start, config.seed))
     try:
+        if emulator is not None:
+            url = emulator.start().url
         with RobotLink(url) as link:
             link.open() if not link.connected else None
             deadline = time.monotonic() + 2.0
@@ -771,12 +769,13 @@ def run_serial(config: MissionConfig, room: RoomScenario, url: str, log: Optiona
             mission.initial_plan()
             if log is not None:
                 log.occupancy_grid(log_t0, room.known.data, room.resolution, room.origin, topic="/map")
-            robot = SerialRobot(link, emulator)
+            robot = SerialRobot(link, None if emulator is None else emulator.true_pose)
             odometry = Odometry(OdometryConfig(offset=mission.offset), room.start)
             source = OdometrySource(robot, odometry, config.ts)
             from concurrent.futures import ThreadPoolExecutor
 
-            with ThreadPoolExecutor(max_workers=1, thread_name_prefix="afdsc-sense") as worker:
+            with ThreadPoolExecutor(max_workers=1, thread_name_prefix="afdsc-sense") as worker, \
+                    _switch_interval(config.switch_interval):
                 mission.worker = worker
                 stats = FixedRateLoop(source, robot, mission, LoopConfig(rate_hz=config.rate_hz, realtime=True)).run()
             link_stats = link.stats()
@@ -785,9 +784,27 @@ def run_serial(config: MissionConfig, room: RoomScenario, url: str, log: Optiona
     finally:
         if emulator is not None:
             emulator.stop()
-    source_text = ("odometry (encoders + IMU) for control; emulator's true pose for metrics" if plant is not None
+    source_text = ("odometry (encoders + IMU) for control; emulator's true pose for metrics" if emulator is not None
                    else "odometry (encoders + IMU): no true pose behind a real board")
     return mission.record(stats, source_text, link=link_counters)
+
+
+class _switch_interval:
+    """``sys.setswitchinterval`` for a block, restored after: a thread that wants the GIL waits up to this
+    long for its holder to let go (default 5 ms, five control periods)."""
+
+    def __init__(self, seconds: Optional[float]):
+        self.seconds = seconds
+        self.previous: Optional[float] = None
+
+    def __enter__(self) -> None:
+        if self.seconds is not None:
+            self.previous = sys.getswitchinterval()
+            sys.setswitchinterval(self.seconds)
+
+    def __exit__(self, *exc) -> None:
+        if self.previous is not None:
+            sys.setswitchinterval(self.previous)
 
 
 # --- the demo: both cases, three runs each ------------------------------------------------------------
