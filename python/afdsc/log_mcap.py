@@ -28,7 +28,7 @@ from __future__ import annotations
 import math
 import time
 from pathlib import Path
-from typing import IO, Any, Dict, Optional, Sequence, Union
+from typing import IO, Any, Dict, List, Optional, Sequence, Tuple, Union
 
 import numpy as np
 from mcap.writer import CompressionType
@@ -239,4 +239,34 @@ class McapLog:
         })
 
 
-__all__ = ["MESSAGE_DEFINITIONS", "McapLog"]
+class DeferredLog:
+    """Stands in for a :class:`McapLog`: records each message call and writes them all, in order, on
+    :meth:`flush`. For a real-time loop: the CDR encoding is pure Python (an OccupancyGrid costs tens of
+    milliseconds, an odometry sample a tenth of one), which the 1 kHz thread cannot afford; it pays a list
+    append instead. Array arguments are copied, so later changes cannot alter what is written."""
+
+    def __init__(self, log: McapLog):
+        self.log = log
+        self._calls: List[Tuple[str, tuple, dict]] = []
+
+    def __len__(self) -> int:
+        return len(self._calls)
+
+    def __getattr__(self, name: str) -> Any:
+        target = getattr(self.log, name)
+        if name.startswith("_") or not callable(target) or name in ("close", "stamp_ns"):
+            return target
+
+        def record(*args: Any, **kwargs: Any) -> None:
+            self._calls.append((name, tuple(np.array(a) if isinstance(a, np.ndarray) else a for a in args), kwargs))
+
+        return record
+
+    def flush(self) -> None:
+        """Writes what was recorded into the log (the log's own prefix applies), then forgets it."""
+        calls, self._calls = self._calls, []
+        for name, args, kwargs in calls:
+            getattr(self.log, name)(*args, **kwargs)
+
+
+__all__ = ["DeferredLog", "MESSAGE_DEFINITIONS", "McapLog"]

@@ -42,7 +42,7 @@ import yaml
 from scipy.ndimage import distance_transform_edt
 
 import afdsc
-from afdsc.log_mcap import McapLog
+from afdsc.log_mcap import DeferredLog, McapLog
 from afdsc.loop import (DeadlineStats, FixedRateLoop, LoopConfig, Odometry, OdometryConfig, OdometrySource,
                         RobotState)
 from afdsc.maps.costmap import INSCRIBED, LETHAL, MAX_FREE, UNKNOWN, Costmap, InflationConfig, inflate_occupancy
@@ -118,7 +118,11 @@ class MissionConfig:
     ``known_margin``: echoes this close to a mapped obstacle are the mapped obstacle (range noise on walls
     is not a new obstacle); ``goal_tolerance``: reached when the robot's centre stops this close to the
     goal; ``settle_time``: the run goes on this long after the reference ends; ``log_every``: ticks
-    between logged odometry/torque samples."""
+    between logged odometry/torque samples. Real-time runs only: ``sensing_worker`` "process" (default:
+    lidar, costmap and replanning in a worker process, off the loop's GIL) or "thread";
+    ``switch_interval``: ``sys.setswitchinterval`` while the loop runs (None: Python's 5 ms);
+    ``realtime_priority``: SCHED_FIFO priority (1–99) of the loop's and the link reader's threads while the
+    loop runs (needs root or CAP_SYS_NICE; refused: a warning, and the run goes on without)."""
 
     case: str = "A"
     seed: int = 0
@@ -139,7 +143,9 @@ class MissionConfig:
     log_every: int = 10
     pose_noise: Tuple[float, float] = (0.5e-3, 0.5e-3)
     lidar: LidarConfig = field(default_factory=LidarConfig)
-    switch_interval: Optional[float] = 2e-4
+    switch_interval: Optional[float] = None
+    sensing_worker: str = "process"
+    realtime_priority: Optional[int] = None
 
     def __post_init__(self) -> None:
         if self.case not in CASE_MASS:
@@ -154,6 +160,13 @@ class MissionConfig:
         for name in ("known_margin", "settle_time", "timeout_margin", "cost_multiplier"):
             if not getattr(self, name) >= 0:
                 raise ValueError(f"{name}: must be >= 0, got {getattr(self, name)}")
+        if self.sensing_worker not in ("process", "thread"):
+            raise ValueError(f"sensing_worker: expected 'process' or 'thread', got {self.sensing_worker!r}")
+        if self.switch_interval is not None and not (0 < self.switch_interval <= 0.1):
+            raise ValueError(f"switch_interval: must be in (0, 0.1] s or None, got {self.switch_interval!r}")
+        if self.realtime_priority is not None and not (isinstance(self.realtime_priority, int)
+                                                       and 1 <= self.realtime_priority <= 99):
+            raise ValueError(f"realtime_priority: must be an integer in [1, 99] or None, got {self.realtime_priority!r}")
         if not (isinstance(self.log_every, int) and self.log_every > 0):
             raise ValueError(f"log_every: must be a positive integer, got {self.log_every!r}")
 
@@ -480,6 +493,99 @@ def footprint_clearance(centres: np.ndarray, occupied: np.ndarray, resolution: f
     return out
 
 
+class Sensing:
+    """The work that stays off the control loop's path: a lidar scan of the TRUE world → obstacle cells the
+    map does not explain → a new costmap (and whether the reference ahead is blocked); and replanning.
+
+    It holds no reference to the loop's objects (controller, track, log), so a real-time run can pickle it
+    once into a worker process: NumPy ray casting holds the GIL for about 10 ms per scan, and in the loop's
+    process that stalls the 1 kHz thread. The lidar's noise generator lives wherever the instance does; one
+    scan at a time is taken, so the noise sequence is the same as in simulated time."""
+
+    def __init__(self, config: MissionConfig, room: RoomScenario, limits: MotionLimits):
+        frame = room.known.frame
+        self.config, self.known, self.frame, self.goal, self.limits = config, room.known, frame, room.goal, limits
+        self.known_distance = distance_transform_edt(room.known.data < OCCUPIED, sampling=frame.resolution)
+        self.lidar = Lidar(room.true_occupied, frame.resolution, frame.origin[:2], config.lidar, seed=config.seed + 1000)
+
+    def blocked(self, costmap: Costmap, xs: np.ndarray, ys: np.ndarray) -> bool:
+        """Whether any sample of the path (robot centre) lies on an inscribed, lethal or unknown cell."""
+        if len(xs) == 0:
+            return False
+        rows, cols = self.frame.world_to_cell(xs, ys)
+        rows = np.clip(rows, 0, costmap.shape[0] - 1)
+        cols = np.clip(cols, 0, costmap.shape[1] - 1)
+        return bool((costmap.costs[rows, cols] >= INSCRIBED).any())
+
+    def sense(self, t: float, pose_c: np.ndarray, path_x: np.ndarray, path_y: np.ndarray, marked: np.ndarray) -> dict:
+        scan = self.lidar.scan(pose_c, stamp=t)
+        ranges = scan.ranges
+        valid = np.isfinite(ranges) & (ranges >= scan.range_min) & (ranges <= self.config.marking_range)
+        result = {"scan": scan, "t": t, "costmap": None, "marked": None, "blocked": False, "update_ms": None}
+        if not valid.any():
+            return result
+        angles = scan.angles[valid]
+        points = np.column_stack([scan.sensor_pose[0] + ranges[valid] * np.cos(angles),
+                                  scan.sensor_pose[1] + ranges[valid] * np.sin(angles)])
+        rows, cols = self.frame.world_to_cell(points[:, 0], points[:, 1])
+        inside = (rows >= 0) & (rows < marked.shape[0]) & (cols >= 0) & (cols < marked.shape[1])
+        rows, cols = rows[inside], cols[inside]
+        new = (self.known_distance[rows, cols] > self.config.known_margin) & ~marked[rows, cols]
+        if not new.any():
+            return result
+        began = time.perf_counter()
+        marked = marked.copy()
+        marked[rows[new], cols[new]] = True
+        data = self.known.data.copy()
+        data[marked] = OCCUPIED
+        costmap = inflate_occupancy(OccupancyMap(data, self.frame), self.config.inflation())
+        result.update(costmap=costmap, marked=marked, update_ms=(time.perf_counter() - began) * 1e3,
+                      blocked=self.blocked(costmap, path_x, path_y))
+        return result
+
+    def plan(self, costmap: Costmap, stop_xy: Tuple[float, float]) -> Tuple[Reference, float]:
+        began = time.perf_counter()
+        reference, _ = plan_reference(costmap, stop_xy, self.goal, self.limits, self.config.cost_multiplier)
+        return reference, (time.perf_counter() - began) * 1e3
+
+
+# The worker process of a real-time run: one Sensing instance, pickled in once by the pool's initializer.
+_worker_sensing: Optional[Sensing] = None
+
+
+def _worker_init(sensing: Sensing) -> None:
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C reaches the process group: the parent shuts us down
+    global _worker_sensing
+    _worker_sensing = sensing
+
+
+def _worker_call(method: str, *args):
+    return getattr(_worker_sensing, method)(*args)
+
+
+def _worker_ready() -> bool:
+    return _worker_sensing is not None
+
+
+def sensing_process(sensing: Sensing):
+    """A one-process pool (spawned: the parent runs threads) holding ``sensing``, started and warmed up, so
+    the interpreter start and the imports are not paid inside the real-time loop."""
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+
+    pool = ProcessPoolExecutor(max_workers=1, mp_context=multiprocessing.get_context("spawn"),
+                               initializer=_worker_init, initargs=(sensing,))
+    try:
+        if not pool.submit(_worker_ready).result(timeout=120):
+            raise RuntimeError("sensing worker: initializer did not run")
+    except BaseException:
+        pool.shutdown(wait=True)
+        raise
+    return pool
+
+
 class MissionRun:
     """One run: the policy of the fixed-rate loop (controller + lidar + costmap + replanning), and its record."""
 
@@ -491,11 +597,10 @@ class MissionRun:
         self.limits = config.limits(self.offset)
         frame = room.known.frame
         self.frame = frame
-        self.known_distance = distance_transform_edt(room.known.data < OCCUPIED, sampling=frame.resolution)
+        self.sensing = Sensing(config, room, self.limits)
         self.marked = np.zeros(room.known.shape, bool)
         self.costmap = inflate_occupancy(room.known, config.inflation())
         self.track = ReferenceTrack(config.ts)
-        self.lidar = Lidar(room.true_occupied, frame.resolution, frame.origin[:2], config.lidar, seed=config.seed + 1000)
         self.lidar_every = max(1, int(round(config.lidar.period / config.ts)))
         self.replan_ms: List[float] = []
         self.update_ms: List[float] = []
@@ -509,7 +614,10 @@ class MissionRun:
         self._brake_ms = 0.0
         self._next_log_tick = 0
         self._next_scan_tick = 0
-        self.worker = None  # set to a one-thread executor for real-time runs
+        # real-time runs: an executor for sensing and planning; a process pool that was given this run's
+        # ``sensing`` (see sensing_process) when worker_is_process, else threads sharing it
+        self.worker = None
+        self.worker_is_process = False
         self.end_tick: Optional[int] = None
         self.samples: Dict[str, List] = {k: [] for k in ("t", "true", "measured", "ref", "torque")}
 
@@ -532,56 +640,18 @@ class MissionRun:
         if self.log is not None:
             self.log.path(self.log_t0, _decimate(np.column_stack([reference.x, reference.y, reference.theta])), "/plan")
 
-    def _blocked(self, costmap: Costmap, xs: np.ndarray, ys: np.ndarray) -> bool:
-        """Whether any sample of the path (robot centre) lies on an inscribed, lethal or unknown cell."""
-        if len(xs) == 0:
-            return False
-        rows, cols = self.frame.world_to_cell(xs, ys)
-        rows = np.clip(rows, 0, costmap.shape[0] - 1)
-        cols = np.clip(cols, 0, costmap.shape[1] - 1)
-        return bool((costmap.costs[rows, cols] >= INSCRIBED).any())
-
     # -- work off the control thread -----------------------------------------------------------------
-    # Sensing (ray casting, costmap inflation) and planning take milliseconds: in real time they run on
-    # one worker thread so the 1 kHz loop keeps its deadlines; in simulated time they run inline, so a
-    # run is reproducible tick for tick. The control thread alone changes the track, the costmap it
-    # plans on and the log.
+    # Sensing (ray casting, costmap inflation) and planning take milliseconds: in real time they run on a
+    # worker (a process by default: see Sensing) so the 1 kHz loop keeps its deadlines; in simulated time
+    # they run inline, so a run is reproducible tick for tick. The control thread alone changes the track,
+    # the costmap it plans on and the log.
 
-    def _submit(self, fn, *args):
+    def _submit(self, method: str, *args):
         if self.worker is None:
-            return _Done(fn(*args))
-        return self.worker.submit(fn, *args)
-
-    def _sense_job(self, t: float, pose_c: np.ndarray, path_x: np.ndarray, path_y: np.ndarray, marked: np.ndarray):
-        scan = self.lidar.scan(pose_c, stamp=t)
-        ranges = scan.ranges
-        valid = np.isfinite(ranges) & (ranges >= scan.range_min) & (ranges <= self.config.marking_range)
-        result = {"scan": scan, "t": t, "costmap": None, "marked": None, "blocked": False, "update_ms": None}
-        if not valid.any():
-            return result
-        angles = scan.angles[valid]
-        points = np.column_stack([scan.sensor_pose[0] + ranges[valid] * np.cos(angles),
-                                  scan.sensor_pose[1] + ranges[valid] * np.sin(angles)])
-        rows, cols = self.frame.world_to_cell(points[:, 0], points[:, 1])
-        inside = (rows >= 0) & (rows < marked.shape[0]) & (cols >= 0) & (cols < marked.shape[1])
-        rows, cols = rows[inside], cols[inside]
-        new = (self.known_distance[rows, cols] > self.config.known_margin) & ~marked[rows, cols]
-        if not new.any():
-            return result
-        began = time.perf_counter()
-        marked = marked.copy()
-        marked[rows[new], cols[new]] = True
-        data = self.room.known.data.copy()
-        data[marked] = OCCUPIED
-        costmap = inflate_occupancy(OccupancyMap(data, self.frame), self.config.inflation())
-        result.update(costmap=costmap, marked=marked, update_ms=(time.perf_counter() - began) * 1e3,
-                      blocked=self._blocked(costmap, path_x, path_y))
-        return result
-
-    def _plan_job(self, costmap: Costmap, stop_xy: Tuple[float, float]):
-        began = time.perf_counter()
-        reference, _ = plan_reference(costmap, stop_xy, self.room.goal, self.limits, self.config.cost_multiplier)
-        return reference, (time.perf_counter() - began) * 1e3
+            return _Done(getattr(self.sensing, method)(*args))
+        if self.worker_is_process:
+            return self.worker.submit(_worker_call, method, *args)
+        return self.worker.submit(getattr(self.sensing, method), *args)
 
     def _apply_sensing(self, tick: int, result: dict) -> None:
         scan, t = result["scan"], result["t"]
@@ -611,7 +681,7 @@ class MissionRun:
         self.track.append("brake", brake)
         self.blocked_t.append(tick * self.config.ts)
         stop = (float(brake.x[-1]), float(brake.y[-1]))
-        self._plan_future = self._submit(self._plan_job, self.costmap, stop)
+        self._plan_future = self._submit("plan", self.costmap, stop)
 
     def _finish_replan(self) -> None:
         reference, plan_ms = self._plan_future.result()
@@ -670,7 +740,7 @@ class MissionRun:
             # with no simulator behind it, from the odometry estimate
             a = self.track.arrays
             ahead = slice(min(tick, len(self.track) - 1), None, 5)
-            self._sense_future = self._submit(self._sense_job, t, np.asarray(truth, float), a["x"][ahead],
+            self._sense_future = self._submit("sense", t, np.asarray(truth, float), a["x"][ahead],
                                               a["y"][ahead], self.marked)
             if self.worker is None:
                 result, self._sense_future = self._sense_future.result(), None
@@ -745,7 +815,7 @@ def run_serial(config: MissionConfig, room: RoomScenario, url: str, log: Optiona
     (:mod:`afdsc.emulator_process`: its own GIL) on a real pseudo-terminal, with the case's plant behind it;
     its true pose, published through shared memory, gives the lidar, the collision check and the metrics.
     Any other pyserial URL: that board (metrics then use the odometry estimate, said in ``pose_source``)."""
-    from afdsc.robot_io import RobotLink
+    from afdsc.robot_io import LinkConfig, RobotLink
 
     emulator = None
     if url == "emulator":
@@ -755,7 +825,7 @@ def run_serial(config: MissionConfig, room: RoomScenario, url: str, log: Optiona
     try:
         if emulator is not None:
             url = emulator.start().url
-        with RobotLink(url) as link:
+        with RobotLink(url, LinkConfig(realtime_priority=config.realtime_priority)) as link:
             link.open() if not link.connected else None
             deadline = time.monotonic() + 2.0
             while link.latest_telemetry() is None and time.monotonic() < deadline:
@@ -765,7 +835,9 @@ def run_serial(config: MissionConfig, room: RoomScenario, url: str, log: Optiona
                 raise RuntimeError(f"serial: no telemetry from {url} within 2 s")
             controller = afdsc.Controller(ts=config.ts) if abs(afdsc.Controller().config["ts"] - config.ts) > 1e-12 \
                 else afdsc.Controller()
-            mission = MissionRun(config, room, controller, log, log_t0, progress)
+            # the loop's thread records log calls; they are encoded and written after the loop (see DeferredLog)
+            deferred = None if log is None else DeferredLog(log)
+            mission = MissionRun(config, room, controller, deferred, log_t0, progress)
             mission.initial_plan()
             if log is not None:
                 log.occupancy_grid(log_t0, room.known.data, room.resolution, room.origin, topic="/map")
@@ -774,10 +846,18 @@ def run_serial(config: MissionConfig, room: RoomScenario, url: str, log: Optiona
             source = OdometrySource(robot, odometry, config.ts)
             from concurrent.futures import ThreadPoolExecutor
 
-            with ThreadPoolExecutor(max_workers=1, thread_name_prefix="afdsc-sense") as worker, \
-                    _switch_interval(config.switch_interval):
-                mission.worker = worker
-                stats = FixedRateLoop(source, robot, mission, LoopConfig(rate_hz=config.rate_hz, realtime=True)).run()
+            if config.sensing_worker == "process":
+                worker = sensing_process(mission.sensing)
+                mission.worker_is_process = True
+            else:
+                worker = ThreadPoolExecutor(max_workers=1, thread_name_prefix="afdsc-sense")
+            try:
+                with worker, _switch_interval(config.switch_interval), _fifo(config.realtime_priority):
+                    mission.worker = worker
+                    stats = FixedRateLoop(source, robot, mission, LoopConfig(rate_hz=config.rate_hz, realtime=True)).run()
+            finally:
+                if deferred is not None:
+                    deferred.flush()
             link_stats = link.stats()
             link_counters = {k: v for k, v in vars(link_stats).items()} if hasattr(link_stats, "__dict__") else \
                 dict(link_stats._asdict())
@@ -787,6 +867,30 @@ def run_serial(config: MissionConfig, room: RoomScenario, url: str, log: Optiona
     source_text = ("odometry (encoders + IMU) for control; emulator's true pose for metrics" if emulator is not None
                    else "odometry (encoders + IMU): no true pose behind a real board")
     return mission.record(stats, source_text, link=link_counters)
+
+
+class _fifo:
+    """SCHED_FIFO at ``priority`` for the calling thread during a block, the previous policy after. Only
+    the loop's thread: the emulator and sensing processes were started before and keep the normal class,
+    as the work that may wait. Under the normal class, the wake-up of the emulator by each command can
+    preempt the loop in the middle of a tick on a busy machine."""
+
+    def __init__(self, priority: Optional[int]):
+        self.priority = priority
+        self.previous = None
+
+    def __enter__(self) -> None:
+        if self.priority is None:
+            return
+        from afdsc.robot_io import set_realtime_priority
+
+        policy, param = os.sched_getscheduler(0), os.sched_getparam(0)
+        if set_realtime_priority(self.priority):
+            self.previous = (policy, param)
+
+    def __exit__(self, *exc) -> None:
+        if self.previous is not None:
+            os.sched_setscheduler(0, *self.previous)
 
 
 class _switch_interval:
@@ -955,6 +1059,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "/dev/serial/by-id/..., or the pty that `afdsc emulate` prints), or 'emulator' for an "
                              "STM32 emulator on a pseudo-terminal started here with each case's plant")
     parser.add_argument("--rate", type=float, default=1000.0, help="control rate in Hz (default 1000; e.g. 100)")
+    parser.add_argument("--realtime-priority", type=int, default=None, metavar="N",
+                        help="with --serial: run the control loop and the link's reader under SCHED_FIFO priority "
+                             "N (1..99; needs root or CAP_SYS_NICE), so a busy machine cannot preempt them")
     parser.add_argument("--out", type=Path, default=Path("afdsc-demo"), metavar="DIR",
                         help="output folder (default ./afdsc-demo): summary.json, PNGs, run.mcap")
     parser.add_argument("--goal", type=_xy, default=None, metavar="X,Y",
@@ -975,7 +1082,7 @@ def run(args: argparse.Namespace) -> int:
         raise ValueError(f"--runs: must be at least 1, got {args.runs}")
     cases = ("A", "B") if args.case == "both" else (args.case,)
     room = load_room(goal=args.goal)
-    summary = run_demo(cases, args.runs, args.out, serial=args.serial, config=MissionConfig(rate_hz=args.rate),
+    summary = run_demo(cases, args.runs, args.out, serial=args.serial, config=MissionConfig(rate_hz=args.rate, realtime_priority=args.realtime_priority),
                        room=room, quiet=args.quiet)
     print(table3_text(summary))
     print(f"wrote {args.out / 'summary.json'}, {args.out / 'run.mcap'}, " + ", ".join(summary["figures"]))
