@@ -373,5 +373,7 @@ def test_floors_emulator_uses_protocol_never_robot_io_and_protocol_does_no_io():
     import afdsc.protocol
     emu = _imports(afdsc.emulator.__file__)
     assert "afdsc.protocol" in emu and not any("robot_io" in n for n in emu)
+    import afdsc.emulator_process  # the emulator in its own process: the same independent peer
+    assert not any("robot_io" in n for n in _imports(afdsc.emulator_process.__file__))
     io_modules = {"os", "serial", "socket", "select", "threading", "time", "afdsc.robot_io", "afdsc.emulator"}
     assert not (_imports(afdsc.protocol.__file__) & io_modules)

@@ -137,12 +137,24 @@ def test_demo_over_a_real_pty_against_the_emulator(tmp_path):
     pytest.importorskip("afdsc.emulator")
     # shortened: a goal in the corridor (a few seconds of real time); no cartons on the way
     room = mission.load_room(goal=(-0.8, 2.0))
-    summary = mission.run_demo(["A"], 1, tmp_path, serial="emulator", room=room, quiet=True)
+    # SCHED_FIFO where permitted (root, CAP_SYS_NICE): on a loaded machine the normal class lets the kernel
+    # preempt the loop mid-tick; refused, the run goes on as before
+    config = mission.MissionConfig(realtime_priority=10)
+    summary = mission.run_demo(["A"], 1, tmp_path, serial="emulator", config=config, room=room, quiet=True)
     run = summary["cases"]["A"]["runs"][0]
     assert summary["mode"] == "serial"
     assert run["reached_goal"] is True and run["collisions"] == 0
     link = run["link"]
     assert link["frames_ok"] > 1000 and link["crc_errors"] == 0
     assert run["loop"]["realtime"] is True and run["loop"]["ticks"] > 1000
-    assert "odometry" in run["pose_source"]
+    assert "odometry" in run["pose_source"] and "true pose" in run["pose_source"]
+    # the metrics' truth came from the emulator's process, not from the estimate: they differ by the odometry's
+    # drift, at the millimetre scale on this short run (the max also holds v × telemetry age after a stall)
+    drift = run["pose_estimate_error"]
+    assert 0 < max(drift["rms"]["x_e"], drift["rms"]["y_e"]) < 0.005 and 0 < drift["rms"]["theta_e"] < 0.01
+    assert max(drift["x_e"], drift["y_e"]) < 0.05
+    assert run["scheduling"] in ("SCHED_FIFO 10 (loop, link reader)", "normal: SCHED_FIFO 10 refused")
     assert (tmp_path / "run.mcap").stat().st_size > 0
+    import multiprocessing
+
+    assert multiprocessing.active_children() == []  # the emulator and the sensing worker are gone

@@ -120,7 +120,8 @@ class MissionConfig:
     goal; ``settle_time``: the run goes on this long after the reference ends; ``log_every``: ticks
     between logged odometry/torque samples. Real-time runs only: ``sensing_worker`` "process" (default:
     lidar, costmap and replanning in a worker process, off the loop's GIL) or "thread";
-    ``switch_interval``: ``sys.setswitchinterval`` while the loop runs (None: Python's 5 ms);
+    ``switch_interval``: ``sys.setswitchinterval`` while the loop runs (None: Python's 5 ms, which showed
+    as 5–7 ms loop stalls whenever another thread of the process ran Python at the wrong moment);
     ``realtime_priority``: SCHED_FIFO priority (1–99) of the loop's and the link reader's threads while the
     loop runs (needs root or CAP_SYS_NICE; refused: a warning, and the run goes on without)."""
 
@@ -143,7 +144,7 @@ class MissionConfig:
     log_every: int = 10
     pose_noise: Tuple[float, float] = (0.5e-3, 0.5e-3)
     lidar: LidarConfig = field(default_factory=LidarConfig)
-    switch_interval: Optional[float] = None
+    switch_interval: Optional[float] = 1e-3
     sensing_worker: str = "process"
     realtime_priority: Optional[int] = None
 
@@ -422,6 +423,7 @@ class RunRecord:
     pose_source: str
     obstacle_cells: int
     link: Optional[dict] = None
+    scheduling: Optional[str] = None
 
     def errors(self) -> np.ndarray:
         e = self.true_pose - self.ref_pose
@@ -431,6 +433,9 @@ class RunRecord:
     def summary(self) -> dict:
         e = np.abs(self.errors())
         rms = np.sqrt(np.mean(e ** 2, axis=0))
+        m = self.measured_pose - self.true_pose
+        m[:, 2] = np.arctan2(np.sin(m[:, 2]), np.cos(m[:, 2]))
+        m = np.abs(m)
         avoidance = (None if self.first_sight_t is None or self.back_on_route_t is None
                      else self.back_on_route_t - self.first_sight_t)
         out = {
@@ -450,10 +455,21 @@ class RunRecord:
             "peak_torque_nm": float(np.abs(self.torque).max()) if len(self.torque) else 0.0,
             "obstacle_cells_marked": self.obstacle_cells,
             "pose_source": self.pose_source,
+            # what the pose estimate the controller used added: |measured − true|, max and RMS (over the link:
+            # the odometry's drift, plus v × the telemetry's age where the truth read is newer than the
+            # telemetry, e.g. after the loop was preempted between the two reads; in simulation: the
+            # contract's measurement noise)
+            "pose_estimate_error": {"x_e": float(m[:, 0].max()), "y_e": float(m[:, 1].max()),
+                                    "theta_e": float(m[:, 2].max()),
+                                    "rms": dict(zip(("x_e", "y_e", "theta_e"),
+                                                    (float(v) for v in np.sqrt(np.mean(m ** 2, axis=0)))))}
+            if len(m) else None,
             "loop": self.loop.as_dict(),
         }
         if self.link is not None:
             out["link"] = self.link
+        if self.scheduling is not None:
+            out["scheduling"] = self.scheduling
         return out
 
 
@@ -751,7 +767,8 @@ class MissionRun:
             self.progress(t, self.track.end_time + self.config.settle_time)
         return torque
 
-    def record(self, loop_stats: DeadlineStats, pose_source: str, link: Optional[dict] = None) -> RunRecord:
+    def record(self, loop_stats: DeadlineStats, pose_source: str, link: Optional[dict] = None,
+               scheduling: Optional[str] = None) -> RunRecord:
         s = self.samples
         t = np.array(s["t"])
         true_pose = np.array(s["true"]).reshape(-1, 3)
@@ -771,7 +788,7 @@ class MissionRun:
             first_sight_t=self.first_sight_t, back_on_route_t=back, blocked_t=self.blocked_t,
             reached_goal=final <= self.config.goal_tolerance, final_distance=final, collisions=collisions,
             min_clearance=float(clearance.min()) if len(clearance) else math.inf, loop=loop_stats,
-            pose_source=pose_source, obstacle_cells=int(self.marked.sum()), link=link)
+            pose_source=pose_source, obstacle_cells=int(self.marked.sum()), link=link, scheduling=scheduling)
 
 
 class _Done:
@@ -852,7 +869,8 @@ def run_serial(config: MissionConfig, room: RoomScenario, url: str, log: Optiona
             else:
                 worker = ThreadPoolExecutor(max_workers=1, thread_name_prefix="afdsc-sense")
             try:
-                with worker, _switch_interval(config.switch_interval), _fifo(config.realtime_priority):
+                fifo = _fifo(config.realtime_priority)
+                with worker, _switch_interval(config.switch_interval), fifo:
                     mission.worker = worker
                     stats = FixedRateLoop(source, robot, mission, LoopConfig(rate_hz=config.rate_hz, realtime=True)).run()
             finally:
@@ -866,7 +884,12 @@ def run_serial(config: MissionConfig, room: RoomScenario, url: str, log: Optiona
             emulator.stop()
     source_text = ("odometry (encoders + IMU) for control; emulator's true pose for metrics" if emulator is not None
                    else "odometry (encoders + IMU): no true pose behind a real board")
-    return mission.record(stats, source_text, link=link_counters)
+    if config.realtime_priority is None:
+        scheduling = "normal (SCHED_OTHER)"
+    else:
+        scheduling = (f"SCHED_FIFO {config.realtime_priority} (loop, link reader)" if fifo.previous is not None
+                      else f"normal: SCHED_FIFO {config.realtime_priority} refused")
+    return mission.record(stats, source_text, link=link_counters, scheduling=scheduling)
 
 
 class _fifo:
@@ -1041,6 +1064,12 @@ def table3_text(summary: dict) -> str:
                 lines.append(f"link {case} run {i + 1}: frames ok {c.get('frames_ok')}, crc errors {c.get('crc_errors')}, "
                              f"resyncs {c.get('resyncs')}, sequence gaps {c.get('sequence_gaps')}, stale commands "
                              f"{c.get('stale_commands')}, rtt median {_ms(c.get('rtt_median'))}, p99 {_ms(c.get('rtt_p99'))}")
+                d = run.get("pose_estimate_error")
+                if d:
+                    r = d["rms"]
+                    lines.append(f"  odometry vs true pose, max (RMS): x {d['x_e'] * 1e3:.2f} ({r['x_e'] * 1e3:.2f}) mm, "
+                                 f"y {d['y_e'] * 1e3:.2f} ({r['y_e'] * 1e3:.2f}) mm, θ {d['theta_e'] * 1e3:.2f} "
+                                 f"({r['theta_e'] * 1e3:.2f}) mrad; {run.get('scheduling', '')}")
     return "\n".join(lines)
 
 
