@@ -153,7 +153,7 @@ def test_demo_over_a_real_pty_against_the_emulator(tmp_path):
     drift = run["pose_estimate_error"]
     assert 0 < max(drift["rms"]["x_e"], drift["rms"]["y_e"]) < 0.005 and 0 < drift["rms"]["theta_e"] < 0.01
     assert max(drift["x_e"], drift["y_e"]) < 0.05
-    assert run["scheduling"] in ("SCHED_FIFO 10 (loop, link reader)", "normal: SCHED_FIFO 10 refused")
+    assert run["scheduling"] in ("SCHED_FIFO 10 (loop, link reader, emulator)", "normal: SCHED_FIFO 10 refused")
     assert (tmp_path / "run.mcap").stat().st_size > 0
     import multiprocessing
 

@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import functools
 import multiprocessing
+import os
 import signal
 import threading
 import time
@@ -102,9 +103,14 @@ def room_plant_factory(mass: float, pose: Sequence[float], seed: int) -> Callabl
 
 
 def _serve(conn: Any, truth_buffer: Any, plant_factory: Callable[[], EmulatedPlant], config: Optional[BoardConfig],
-           faults: Optional[FaultConfig]) -> None:
+           faults: Optional[FaultConfig], realtime_priority: Optional[int] = None) -> None:
     """The child: the emulator on a fresh pty, truth published after every loop pass, until told to stop."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C reaches the whole process group: the parent decides
+    if realtime_priority is not None:
+        try:  # a board is never descheduled; on a busy host a starved emulator shows as stale telemetry
+            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(realtime_priority))
+        except (AttributeError, OSError):
+            pass  # not permitted: run in the normal class (the parent reports what it got itself)
     try:
         plant = plant_factory()
         truth = SharedTruth(truth_buffer)
@@ -140,14 +146,16 @@ class EmulatorProcess:
     """The emulator behind a pty in a spawned child process; ``with EmulatorProcess(factory) as emu: ...``.
 
     ``plant_factory`` builds the plant in the child (it must pickle: a module-level function or a
-    ``functools.partial`` of one; the plant needs a ``pose`` property, the true pose of C). Spawn, not fork:
+    ``functools.partial`` of one; the plant needs a ``pose`` property, the true pose of C);
+    ``realtime_priority``: SCHED_FIFO for the child where permitted, as a board is never descheduled. Spawn, not fork:
     the parent may already run threads (a link's reader), and a forked copy of a threaded process can
     deadlock; spawn costs an interpreter start (about a second) per run instead."""
 
     def __init__(self, plant_factory: Callable[[], EmulatedPlant] = functools.partial(single_robot_plant, 10.0),
                  config: Optional[BoardConfig] = None, faults: Optional[FaultConfig] = None,
-                 start_timeout: float = 30.0):
+                 start_timeout: float = 30.0, realtime_priority: Optional[int] = None):
         self.plant_factory, self.config, self.faults = plant_factory, config, faults
+        self.realtime_priority = realtime_priority
         self.start_timeout = start_timeout
         self.url: Optional[str] = None
         self.truth: Optional[SharedTruth] = None
@@ -165,7 +173,7 @@ class EmulatorProcess:
         self._conn, child_conn = context.Pipe()
         self._process = context.Process(target=_serve, name="afdsc-stm32-emulator", daemon=True,
                                         args=(child_conn, self.truth.buffer, self.plant_factory, self.config,
-                                              self.faults))
+                                              self.faults, self.realtime_priority))
         try:
             self._process.start()
             child_conn.close()  # only the child holds it now: its death reads as EOF here, and ours there

@@ -838,7 +838,8 @@ def run_serial(config: MissionConfig, room: RoomScenario, url: str, log: Optiona
     if url == "emulator":
         from afdsc.emulator_process import EmulatorProcess, room_plant_factory
 
-        emulator = EmulatorProcess(room_plant_factory(config.mass, room.start, config.seed))
+        emulator = EmulatorProcess(room_plant_factory(config.mass, room.start, config.seed),
+                                   realtime_priority=config.realtime_priority)
     try:
         if emulator is not None:
             url = emulator.start().url
@@ -887,16 +888,16 @@ def run_serial(config: MissionConfig, room: RoomScenario, url: str, log: Optiona
     if config.realtime_priority is None:
         scheduling = "normal (SCHED_OTHER)"
     else:
-        scheduling = (f"SCHED_FIFO {config.realtime_priority} (loop, link reader)" if fifo.previous is not None
+        scheduling = (f"SCHED_FIFO {config.realtime_priority} (loop, link reader, emulator)" if fifo.previous is not None
                       else f"normal: SCHED_FIFO {config.realtime_priority} refused")
     return mission.record(stats, source_text, link=link_counters, scheduling=scheduling)
 
 
 class _fifo:
-    """SCHED_FIFO at ``priority`` for the calling thread during a block, the previous policy after. Only
-    the loop's thread: the emulator and sensing processes were started before and keep the normal class,
-    as the work that may wait. Under the normal class, the wake-up of the emulator by each command can
-    preempt the loop in the middle of a tick on a busy machine."""
+    """SCHED_FIFO at ``priority`` for the calling thread during a block, the previous policy after (the
+    plots and the log written after the loop run in the normal class). The sensing process keeps the
+    normal class: it is the work that may wait. Under the normal class, on a busy machine, the kernel
+    preempts the loop mid-tick (e.g. for the emulator each command wakes) while it holds the GIL."""
 
     def __init__(self, priority: Optional[int]):
         self.priority = priority
@@ -1089,8 +1090,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "STM32 emulator on a pseudo-terminal started here with each case's plant")
     parser.add_argument("--rate", type=float, default=1000.0, help="control rate in Hz (default 1000; e.g. 100)")
     parser.add_argument("--realtime-priority", type=int, default=None, metavar="N",
-                        help="with --serial: run the control loop and the link's reader under SCHED_FIFO priority "
-                             "N (1..99; needs root or CAP_SYS_NICE), so a busy machine cannot preempt them")
+                        help="with --serial: run the control loop, the link's reader (and the emulator) under "
+                             "SCHED_FIFO priority N (1..99; needs root or CAP_SYS_NICE), so a busy machine cannot "
+                             "preempt them")
     parser.add_argument("--out", type=Path, default=Path("afdsc-demo"), metavar="DIR",
                         help="output folder (default ./afdsc-demo): summary.json, PNGs, run.mcap")
     parser.add_argument("--goal", type=_xy, default=None, metavar="X,Y",
