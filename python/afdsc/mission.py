@@ -908,7 +908,10 @@ class _fifo:
             return
         from afdsc.robot_io import set_realtime_priority
 
-        policy, param = os.sched_getscheduler(0), os.sched_getparam(0)
+        try:
+            policy, param = os.sched_getscheduler(0), os.sched_getparam(0)
+        except AttributeError:  # no POSIX scheduling API (macOS, Windows): run in the normal class
+            return
         if set_realtime_priority(self.priority):
             self.previous = (policy, param)
 
