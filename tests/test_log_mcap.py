@@ -92,3 +92,22 @@ def test_writing_after_close_is_refused(tmp_path):
 
 def test_definitions_are_ros2_names():
     assert all(name.count("/") == 2 and "/msg/" in name for name in MESSAGE_DEFINITIONS)
+
+
+def test_deferred_log_writes_nothing_until_flushed_then_everything_in_order(tmp_path):
+    from afdsc.log_mcap import DeferredLog
+
+    path = tmp_path / "deferred.mcap"
+    with McapLog(path, prefix="/r") as log:
+        deferred = DeferredLog(log)
+        pose = np.array([1.0, 2.0, 0.5])
+        deferred.pose(0.0, pose, "/true_pose")
+        pose[0] = 9.0  # the caller reuses its array: what was recorded must not change
+        deferred.wheel_torque(0.001, [0.5, -0.5])
+        deferred.pose(0.002, pose, "/true_pose")
+        assert len(deferred) == 3 and log.counts == {}  # nothing encoded on the caller's thread
+        deferred.flush()
+        assert len(deferred) == 0 and log.counts == {"/r/true_pose": 2, "/r/wheel_torque": 1}
+    _, messages = read_back(path)
+    assert [topic for topic, *_ in messages] == ["/r/true_pose", "/r/wheel_torque", "/r/true_pose"]
+    assert messages[0][3].pose.position.x == 1.0 and messages[2][3].pose.position.x == 9.0
