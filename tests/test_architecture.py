@@ -15,7 +15,7 @@ FLOORS = {
     "afdsc.references": 1, "afdsc.maps": 1, "afdsc.protocol": 1, "afdsc.metrics": 1, "afdsc.plots": 1,
     "afdsc.log_mcap": 1, "afdsc.mission_plots": 1,
     "afdsc.sim": 2, "afdsc.planning": 2, "afdsc.robot_io": 2,
-    "afdsc.loop": 3, "afdsc.emulator": 3,
+    "afdsc.loop": 3, "afdsc.emulator": 3, "afdsc.emulator_process": 3,
     "afdsc.mission": 4, "afdsc.bench": 4, "afdsc.campaign": 4, "afdsc.tuning": 4, "afdsc.montecarlo": 4,
     "afdsc.campaign_plots": 4,
     "afdsc.cli": 5,
