@@ -23,6 +23,7 @@ from scipy.interpolate import splev, splprep
 from afdsc import _core
 from afdsc.maps.costmap import MAX_FREE, Costmap, InflationConfig, inflate_occupancy
 from afdsc.maps.rosmap import read_rosmap
+from afdsc.references import point_c_states
 
 
 @dataclass(frozen=True)
@@ -217,17 +218,7 @@ def point_c_reference(t, x, y, theta, v, omega, offset: float) -> Reference:
         dv, domega = np.gradient(v, t), np.gradient(omega, t)
     else:
         dv, domega = np.zeros_like(v), np.zeros_like(omega)
-    c, s = np.cos(theta), np.sin(theta)
-    a = offset
-    q_d = np.column_stack([x + a * c, y + a * s, theta])
-    q_dot = np.column_stack([v * c - a * omega * s, v * s + a * omega * c, omega])
-    q_ddot = np.column_stack(
-        [
-            dv * c - v * omega * s - a * (domega * s + omega**2 * c),
-            dv * s + v * omega * c + a * (domega * c - omega**2 * s),
-            domega,
-        ]
-    )
+    q_d, q_dot, q_ddot = point_c_states(x, y, theta, np.column_stack([v, omega]), np.column_stack([dv, domega]), offset)
     return Reference(t, x, y, theta, v, omega, q_d, q_dot, q_ddot, offset)
 
 

@@ -107,22 +107,22 @@ class Reference:
         return len(self.t)
 
 
-def _second_derivative(pose_theta, unicycle, unicycle_rate, offset):
-    """q̈ = Ḣ v + H v̇ for a feasible reference."""
-    theta = pose_theta
+def point_c_states(x, y, theta, unicycle, unicycle_rate, offset: float):
+    """q_d, q̇_d = H v, q̈_d = Ḣ v + H v̇ of point C for a unicycle whose axle midpoint is at (x, y) with
+    heading θ, speeds ``unicycle`` (K, 2) and their rates (K, 2): the one place this kinematics is written."""
+    theta = np.asarray(theta, dtype=float)
     v, w = unicycle[:, 0], unicycle[:, 1]
     vd, wd = unicycle_rate[:, 0], unicycle_rate[:, 1]
     c, s = np.cos(theta), np.sin(theta)
+    pose = np.stack([x + offset * c, y + offset * s, theta], axis=-1)
+    velocity = np.einsum("kij,kj->ki", kinematics(theta, offset), unicycle)
     ax = vd * c - v * s * w - offset * (wd * s + w * w * c)
     ay = vd * s + v * c * w + offset * (wd * c - w * w * s)
-    return np.stack([ax, ay, wd], axis=-1)
+    return pose, velocity, np.stack([ax, ay, wd], axis=-1)
 
 
 def _from_midpoint_state(name, t, x, y, theta, unicycle, unicycle_rate, offset, note=""):
-    c, s = np.cos(theta), np.sin(theta)
-    pose = np.stack([x + offset * c, y + offset * s, theta], axis=-1)
-    velocity = np.einsum("kij,kj->ki", kinematics(theta, offset), unicycle)
-    accel = _second_derivative(theta, unicycle, unicycle_rate, offset)
+    pose, velocity, accel = point_c_states(x, y, theta, unicycle, unicycle_rate, offset)
     return Reference(name, t, pose, velocity, accel, unicycle, offset, 0.0, note)
 
 
