@@ -1,0 +1,354 @@
+"""Gain tuning with Optuna: ``afdsc tune --controller NAME --scenario S... --budget N``.
+
+Objective (the same for every controller, the one issue 3's tuned gains were chosen with):
+
+    J = max over the scenarios of max( median max|e_x| / X, median max|e_y| / Y, median max|e_θ| / Θ,
+                                        median settling time / T_s )
+
+with (X, Y, Θ, T_s) the paper's Table 2 figures of the scenario's case (case A: 3.8 mm, 2.9 mm, 2.1 mrad,
+0.4 s for ``paper-a`` and ``slip``; case B: 6.3 mm, 4.9 mm, 3.5 mrad, 0.8 s for ``paper-b``, ``paper-b50``
+and ``load-step``), medians over the tuning seeds (default 100-102: NOT the evaluation seeds 0-9, so a
+results table on seeds 0-9 is out of sample); a run that never settles counts as settling at the end of the
+run. J ≤ 1 means every Table 2 figure is met. **Torque limit**: a scenario whose median peak |τ| in the window
+reaches 99.9 % of the 10 N·m limit (saturating in steady state) adds 1 to its score; the same condition is
+given to Optuna's TPE sampler as a constraint.
+
+Search: the first trial is the controller's hand-set start point (``afdsc.sim.baselines.START_GAINS``), the
+others TPE (multivariate, seeded) over log-uniform ranges, :data:`SPACES` (the ranges of issue 3's
+``benchmarks/tune.py``). Trials are asked in rounds of ``--parallel`` and evaluated as campaign batches on
+Dask (a LocalCluster, or ``--scheduler``), so a round's scenarios run in parallel; rounds of a fixed size
+keep a seeded study reproducible whatever the cluster. The budget N counts trials, the same N for every
+controller.
+
+Output (``--out FILE.json``): issue 3's ``tuned_gains.json`` layout, ``{"contract", "procedure",
+"variants": {VARIANT: {KIND: {"gains", "objective", "detail", "evaluations", "history"}}}}``, merged into an
+existing file, plus ``"controller_kwargs"`` for AFDSC/DSC: the keyword arguments of ``afdsc.Controller``
+with the fuzzy system as a mapping; :func:`controller_from_json` builds the controller from it.
+"""
+
+from __future__ import annotations
+
+import copy
+import json
+import math
+import os
+import sys
+import time
+from dataclasses import dataclass
+from typing import Any, Dict, List, Mapping, Optional, Sequence, Tuple
+
+import numpy as np
+
+from afdsc.montecarlo import RunBatch
+
+#: The paper's Table 2 (simulation): max errors x, y (m), θ (rad) and settling time (s) per case.
+TABLE2 = {"A": (0.0038, 0.0029, 0.0021, 0.4), "B": (0.0063, 0.0049, 0.0035, 0.8)}
+SCENARIO_CASE = {"paper-a": "A", "slip": "A", "paper-b": "B", "paper-b50": "B", "load-step": "B"}
+TORQUE_LIMIT = 10.0
+VARIANTS = ("tuned", "tuned-w1")
+
+_CORE_LAW = [("c1_xy", 1, 100), ("c1_theta", 1, 100), ("lam_xy", 1, 100), ("lam_theta", 1, 100), ("c2", 0.01, 5),
+             ("filter_time", 0.001, 0.05)]
+_FUZZY = [("fuzzy_scale", 0.1, 10), ("e_range", 0.001, 0.1), ("de_range", 0.01, 1)]
+_IMPROVED = [("heading_weight", 1e-4, 1), ("boundary_layer", 1e-4, 0.1)]
+_C3 = [("c3_xy", 1, 300), ("c3_theta", 1, 300)]
+#: (name, low, high) of each tuned parameter per (controller, variant); all log-uniform. "tuned-w1" is the
+#: printed law (w_θ = 1, sgn, no reference acceleration), "tuned" the AFDSC-W variant of issue 3.
+SPACES: Dict[Tuple[str, str], List[Tuple[str, float, float]]] = {
+    ("afdsc", "tuned-w1"): _CORE_LAW + _FUZZY,
+    ("dsc", "tuned-w1"): _CORE_LAW + _C3,
+    ("afdsc", "tuned"): _CORE_LAW + _FUZZY + _IMPROVED,
+    ("dsc", "tuned"): _CORE_LAW + _C3 + _IMPROVED,
+    ("smc", "tuned"): [("lam_xy", 1, 100), ("lam_theta", 1, 100), ("k", 0.01, 5), ("K_xy", 1, 300),
+                       ("K_theta", 1, 300)] + _IMPROVED,
+    ("kanayama", "tuned"): [("kx", 0.5, 100), ("ky", 1, 2000), ("ktheta", 0.5, 200), ("kv", 1, 500), ("kw", 1, 500)],
+}
+
+
+@dataclass(frozen=True)
+class TuneConfig:
+    controller: str
+    scenarios: Tuple[str, ...]
+    budget: int
+    variant: str = "tuned"
+    seeds: Tuple[int, ...] = (100, 101, 102)
+    duration: float = 10.0
+    parallel: int = 4
+    sampler_seed: int = 0
+    simulator: str = "contract-v1"
+
+    def __post_init__(self) -> None:
+        if (self.controller, self.variant) not in SPACES:
+            known = sorted({k for k, _ in SPACES})
+            raise ValueError(f"--controller/--variant: no search space for {self.controller!r} ({self.variant!r}); "
+                             f"controllers {known}, variants {sorted({v for _, v in SPACES})}")
+        if not self.scenarios:
+            raise ValueError("--scenario: name at least one scenario")
+        for s in self.scenarios:
+            if s not in SCENARIO_CASE:
+                raise ValueError(f"--scenario: {s!r} has no Table 2 case to score against; expected one of "
+                                 f"{sorted(SCENARIO_CASE)}")
+        if isinstance(self.budget, bool) or not isinstance(self.budget, int) or self.budget < 1:
+            raise ValueError(f"--budget: needs an integer number of trials >= 1, got {self.budget!r}")
+        if self.parallel < 1:
+            raise ValueError(f"--parallel: needs >= 1, got {self.parallel}")
+        if not self.duration >= 0.5:
+            raise ValueError(f"--duration: needs >= 0.5 s, got {self.duration}")
+        if not self.seeds:
+            raise ValueError("--seeds: needs at least one seed")
+
+    @property
+    def space(self) -> List[Tuple[str, float, float]]:
+        return SPACES[(self.controller, self.variant)]
+
+
+def start_gains(kind: str, variant: str, simulator: str = "contract-v1") -> dict:
+    """The hand-set starting point; "tuned-w1" turns off the improvements (w_θ = 1, sgn, no feedforward)."""
+    if simulator == "minimal":
+        from afdsc.campaign import base_gains  # noqa: PLC0415
+
+        gains = base_gains(kind, "start", simulator)
+    else:
+        from afdsc.sim.baselines import START_GAINS  # noqa: PLC0415
+
+        gains = copy.deepcopy(START_GAINS[kind])
+    if variant == "tuned-w1":
+        gains.update(heading_weight=1.0, boundary_layer=0.0, feedforward=False)
+    return gains
+
+
+def read_parameter(gains: Mapping[str, Any], name: str) -> float:
+    """The value of a search parameter in a gains dict ('c1_xy' is c1's x component, 'c1_theta' its θ one)."""
+    for suffix, axis in (("_xy", 0), ("_theta", 2)):
+        key = name[: -len(suffix)]
+        if name.endswith(suffix) and isinstance(gains.get(key), list):
+            return float(gains[key][axis])
+    if name in ("fuzzy_scale", "e_range", "de_range"):
+        return float(gains["fuzzy"]["scale" if name == "fuzzy_scale" else name])
+    value = gains[name]
+    return float(value[0] if isinstance(value, list) else value)
+
+
+def apply_parameters(base: Mapping[str, Any], params: Mapping[str, float]) -> dict:
+    """Gains with the search parameters set: '_xy' sets x and y, '_theta' the heading axis."""
+    gains = copy.deepcopy(dict(base))
+    for name, value in params.items():
+        value = float(value)
+        if name in ("fuzzy_scale", "e_range", "de_range"):
+            gains["fuzzy"]["scale" if name == "fuzzy_scale" else name] = value
+        elif name.endswith("_xy") and isinstance(gains.get(name[:-3]), list):
+            key = name[:-3]
+            gains[key] = [value, value, gains[key][2]]
+        elif name.endswith("_theta") and isinstance(gains.get(name[:-6]), list):
+            key = name[:-6]
+            gains[key] = [gains[key][0], gains[key][1], value]
+        elif isinstance(gains.get(name), list):
+            gains[name] = [value] * len(gains[name])
+        else:
+            gains[name] = value
+    return gains
+
+
+def _median(values: Sequence[Optional[float]], missing: float) -> float:
+    return float(np.median([missing if v is None else float(v) for v in values]))
+
+
+def scenario_score(rows: Sequence[Mapping[str, Any]], scenario: str, duration: float) -> Tuple[float, dict]:
+    """One scenario's term of J from its runs' metric rows (see the module docstring)."""
+    x, y, theta, settling = TABLE2[SCENARIO_CASE[scenario]]
+    medians = [_median([r[f"max_error_{axis}"] for r in rows], math.inf) for axis in ("x", "y", "theta")]
+    settle = _median([r["settling_time_s"] for r in rows], duration)
+    peak = _median([r["peak_torque_nm"] for r in rows], math.inf)
+    ratios = [medians[0] / x, medians[1] / y, medians[2] / theta, settle / settling]
+    score = max(ratios) if all(math.isfinite(r) for r in ratios) else 1e3
+    if peak >= 0.999 * TORQUE_LIMIT:
+        score += 1.0
+    return min(score, 1e3), {"ratios": [round(r, 4) for r in ratios], "peak_torque_nm": round(peak, 3)}
+
+
+def _evaluate(batch: RunBatch) -> List[Dict[str, Any]]:
+    from afdsc.montecarlo import run_batch  # noqa: PLC0415
+
+    try:
+        return run_batch(batch)
+    except (ValueError, RuntimeError, FloatingPointError) as error:  # gains the controller refuses: worst score
+        return [{"error": str(error)}]
+
+
+def tune(config: TuneConfig, client=None, log=print) -> dict:
+    """Runs the study; returns the tuned_gains.json entry (gains, objective, detail, evaluations, history)."""
+    import optuna  # noqa: PLC0415
+
+    optuna.logging.set_verbosity(optuna.logging.WARNING)
+    base = start_gains(config.controller, config.variant, config.simulator)
+    space = config.space
+    sampler = optuna.samplers.TPESampler(
+        seed=config.sampler_seed, multivariate=True, n_startup_trials=max(1, min(10, config.budget // 4)),
+        constraints_func=lambda trial: [trial.user_attrs.get("peak_torque_excess", 0.0)])
+    study = optuna.create_study(direction="minimize", sampler=sampler, study_name=f"{config.controller}-{config.variant}")
+    study.enqueue_trial({name: float(np.clip(read_parameter(base, name), low, high)) for name, low, high in space})
+    history: List[float] = []
+    trials_log: List[dict] = []
+    best: Optional[dict] = None
+    began = time.perf_counter()
+    while len(history) < config.budget:
+        round_size = min(config.parallel, config.budget - len(history))
+        trials = [study.ask() for _ in range(round_size)]
+        gains_of = []
+        batches = []
+        for trial in trials:
+            params = {name: trial.suggest_float(name, low, high, log=True) for name, low, high in space}
+            gains = apply_parameters(base, params)
+            gains_of.append(gains)
+            for scenario in config.scenarios:
+                batches.append(RunBatch(scenario=scenario, controller=config.controller,
+                                        gains_json=json.dumps(gains, sort_keys=True), points=((),),
+                                        seeds=tuple(config.seeds), duration=config.duration,
+                                        simulator=config.simulator))
+        if client is None:
+            results = [_evaluate(b) for b in batches]
+        else:
+            results = client.gather(client.map(_evaluate, batches, pure=False, retries=2))
+        for i, trial in enumerate(trials):
+            worst, detail, peak_excess = 0.0, {}, 0.0
+            for j, scenario in enumerate(config.scenarios):
+                rows = results[i * len(config.scenarios) + j]
+                if "error" in rows[0]:
+                    score, info = 1e3, {"error": rows[0]["error"]}
+                else:
+                    score, info = scenario_score(rows, scenario, config.duration)
+                    peak_excess = max(peak_excess, info["peak_torque_nm"] - 0.999 * TORQUE_LIMIT)
+                detail[scenario] = info
+                worst = max(worst, score)
+            trial.set_user_attr("peak_torque_excess", float(peak_excess))
+            trial.set_user_attr("detail", detail)
+            study.tell(trial, worst)
+            history.append(round(worst, 4))
+            trials_log.append({"number": trial.number, "objective": worst, "params": trial.params})
+            if best is None or worst < best["objective"]:
+                best = {"objective": worst, "gains": gains_of[i], "detail": detail, "trial": trial.number}
+                log(f"  {config.controller}/{config.variant} trial {trial.number:3d}: J = {worst:.4f} {detail}")
+    log(f"{config.controller}/{config.variant}: best J = {best['objective']:.4f} (trial {best['trial']}) after "
+        f"{len(history)} trials, {time.perf_counter() - began:.0f} s")
+    entry = {"gains": best["gains"], "objective": best["objective"], "detail": best["detail"],
+             "evaluations": len(history), "history": history, "best_trial": best["trial"]}
+    if config.controller in ("afdsc", "dsc"):
+        entry["controller_kwargs"] = controller_kwargs(config.controller, best["gains"])
+    return entry
+
+
+def controller_kwargs(kind: str, gains: Mapping[str, Any]) -> dict:
+    """JSON keyword arguments of ``afdsc.Controller`` for AFDSC/DSC gains (the fuzzy system as a mapping of
+    FuzzyGain's arguments; ``feedforward`` is the loop's choice to pass q̈_d, not a controller argument)."""
+    kwargs = {k: copy.deepcopy(v) for k, v in gains.items() if k not in ("fuzzy", "feedforward")}
+    fuzzy = gains.get("fuzzy")
+    if kind == "afdsc" and fuzzy is not None:
+        scale = float(fuzzy.get("scale", 1.0))
+        kwargs["fuzzy"] = {"preset": fuzzy.get("preset", "paper"), "e_range": fuzzy["e_range"],
+                           "de_range": fuzzy["de_range"], "outputs": [o * scale for o in (20.0, 25.0, 30.0, 35.0, 40.0)]}
+    else:
+        kwargs["fuzzy"] = None
+    return kwargs
+
+
+def controller_from_json(kwargs: Mapping[str, Any], **extra):
+    """``afdsc.Controller`` from :func:`controller_kwargs`' JSON (``extra``: e.g. ts, torque_limit, robot)."""
+    import afdsc  # noqa: PLC0415
+
+    kwargs = dict(kwargs)
+    fuzzy = kwargs.pop("fuzzy", None)
+    kwargs["fuzzy"] = None if fuzzy is None else afdsc.FuzzyGain(**fuzzy)
+    kwargs.update(extra)
+    return afdsc.Controller(**kwargs)
+
+
+def write_result(path: str, config: TuneConfig, entry: dict) -> None:
+    """Merges the entry into a tuned_gains.json-style file (written atomically)."""
+    doc: Dict[str, Any] = {"contract": "v1", "variants": {}}
+    if os.path.exists(path):
+        with open(path, encoding="utf-8") as handle:
+            doc = json.load(handle)
+    doc.setdefault("variants", {}).setdefault(config.variant, {})[config.controller] = entry
+    doc.setdefault("procedures", {})[f"{config.variant}/{config.controller}"] = {
+        "tool": "afdsc tune (Optuna TPE, ask/tell on Dask)", "objective": OBJECTIVE_TEXT,
+        "scenarios": list(config.scenarios), "seeds": list(config.seeds), "duration_s": config.duration,
+        "window_s": [min(2.0, config.duration / 2), config.duration], "budget": config.budget,
+        "parallel": config.parallel, "sampler_seed": config.sampler_seed, "simulator": config.simulator,
+        "command": command_of(config, path),
+    }
+    temporary = f"{path}.tmp-{os.getpid()}"
+    with open(temporary, "w", encoding="utf-8") as handle:
+        json.dump(doc, handle, indent=2)
+        handle.write("\n")
+    os.replace(temporary, path)
+
+
+OBJECTIVE_TEXT = ("max over scenarios of (median max error / Table 2) and (median settling / Table 2), case A "
+                  "for paper-a and slip, case B otherwise; +1 if the median peak |tau| in the window reaches 10 N m")
+
+
+def command_of(config: TuneConfig, path: str) -> str:
+    seeds = ",".join(str(s) for s in config.seeds)
+    return (f"afdsc tune --controller {config.controller} --variant {config.variant} --scenario "
+            f"{' '.join(config.scenarios)} --budget {config.budget} --seeds {seeds} --duration {config.duration:g} "
+            f"--parallel {config.parallel} --sampler-seed {config.sampler_seed} --out {path}")
+
+
+# ------------------------------------------------------------------------------------------------- the verb
+
+def add_tune_arguments(parser) -> None:
+    parser.add_argument("--controller", required=True, help="afdsc, dsc, smc or kanayama")
+    parser.add_argument("--scenario", nargs="+", required=True, metavar="S", help="scenarios of the worst case")
+    parser.add_argument("--budget", type=int, required=True, help="number of trials (the same for every controller)")
+    parser.add_argument("--variant", default="tuned", choices=VARIANTS,
+                        help="'tuned' (weighted inverses, boundary layer, feedforward) or 'tuned-w1' (printed law)")
+    parser.add_argument("--seeds", default="100-102", help="tuning seeds (default 100-102, not the evaluation 0-9)")
+    parser.add_argument("--duration", type=float, default=10.0, help="simulated seconds per run (default 10)")
+    parser.add_argument("--parallel", type=int, default=4, help="trials per round, evaluated in parallel (default 4)")
+    parser.add_argument("--sampler-seed", type=int, default=0)
+    parser.add_argument("--out", default="tuned_gains.json", help="JSON file the result is merged into")
+    parser.add_argument("--scheduler", metavar="tcp://HOST:PORT", help="evaluate on this Dask cluster")
+    parser.add_argument("--workers", type=int, help="LocalCluster worker processes (default: the number of cores)")
+    parser.add_argument("--local", action="store_true", help="evaluate in this process, no Dask (small runs)")
+    parser.add_argument("--simulator", default="contract-v1", choices=("contract-v1", "minimal"), help=argparse_hide())
+    parser.add_argument("--history-plot", help="PNG of the tuning history (default: beside --out)")
+
+
+def argparse_hide() -> str:
+    import argparse  # noqa: PLC0415
+
+    return argparse.SUPPRESS
+
+
+def run_tune_verb(args) -> int:
+    from afdsc.campaign import ClusterOptions, dask_client, parse_seeds  # noqa: PLC0415
+
+    config = TuneConfig(controller=args.controller, scenarios=tuple(args.scenario), budget=args.budget,
+                        variant=args.variant, seeds=parse_seeds(args.seeds, "--seeds"), duration=args.duration,
+                        parallel=args.parallel, sampler_seed=args.sampler_seed, simulator=args.simulator)
+    client = None
+    if not args.local:
+        client = dask_client(ClusterOptions(scheduler=args.scheduler, workers=args.workers))
+    try:
+        entry = tune(config, client, log=lambda s: print(s, flush=True))
+    finally:
+        if client is not None:
+            cluster = getattr(client, "_afdsc_cluster", None)
+            client.close()
+            if cluster is not None:
+                cluster.close()
+    write_result(args.out, config, entry)
+    print(f"best gains of {config.controller} ({config.variant}), J = {entry['objective']:.4f}: "
+          f"{json.dumps(entry['gains'])}")
+    print(f"wrote {args.out}")
+    from afdsc import campaign_plots  # noqa: PLC0415
+
+    plot = args.history_plot or os.path.splitext(args.out)[0] + f"-{config.controller}-{config.variant}-history.png"
+    campaign_plots.tuning_history(entry["history"], plot, f"afdsc tune {config.controller} ({config.variant}): "
+                                  f"{', '.join(config.scenarios)}, budget {config.budget}")
+    print(f"figure: {plot}")
+    return 0
+
+
+__all__ = ["SPACES", "TABLE2", "TuneConfig", "apply_parameters", "controller_from_json", "controller_kwargs",
+           "read_parameter", "scenario_score", "tune", "write_result"]
