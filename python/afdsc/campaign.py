@@ -411,6 +411,15 @@ def task_id_of(batch: RunBatch) -> str:
     return hashlib.sha256(json.dumps(content, sort_keys=True).encode()).hexdigest()[:16]
 
 
+def run_id_of(task: Task, point_index: int, seed: int) -> str:
+    """A hash of what fixes one run's row, independent of how runs were batched into tasks."""
+    point = task.batch.points[task.point_indices.index(point_index)]
+    content = {"contract": CONTRACT_VERSION, "scenario": task.batch.scenario, "controller": task.batch.controller,
+               "gains": json.loads(task.batch.gains_json), "point": [list(p) for p in point], "seed": int(seed),
+               "duration": task.batch.duration, "simulator": task.batch.simulator}
+    return hashlib.sha256(json.dumps(content, sort_keys=True).encode()).hexdigest()[:20]
+
+
 def plan_tasks(spec: CampaignSpec) -> List[Task]:
     """Splits the campaign into batches: runs that share a controller configuration are stepped together,
     up to ``batch_size`` runs (seeds first, then several plant points per batch)."""
@@ -499,7 +508,7 @@ def task_rows(spec: CampaignSpec, task: Task, raw_rows: Sequence[Mapping[str, An
     for i, raw in enumerate(raw_rows):
         point_index = task.point_indices[i // n_seeds]
         row: Dict[str, Any] = {
-            "run_id": f"{task.task_id}-{point_index}-{raw['seed']}", "task_id": task.task_id, "campaign": spec.name,
+            "run_id": run_id_of(task, point_index, raw["seed"]), "task_id": task.task_id, "campaign": spec.name,
             "scenario": task.batch.scenario, "controller": task.batch.controller,
             "variant": variants[task.batch.controller], "point_index": point_index, "seed": raw["seed"],
         }
@@ -771,4 +780,4 @@ def run_campaign_verb(args) -> int:
 
 
 __all__ = ["CampaignSpec", "ClusterOptions", "ControllerEntry", "SPEC_HELP", "SweepParameter", "Task", "load_spec",
-           "parse_seeds", "plan_tasks", "run_campaign", "spec_from_mapping", "sweep_points", "task_id_of"]
+           "parse_seeds", "plan_tasks", "run_id_of", "run_campaign", "spec_from_mapping", "sweep_points", "task_id_of"]

@@ -182,9 +182,13 @@ def tune(config: TuneConfig, client=None, log=print) -> dict:
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     base = start_gains(config.controller, config.variant, config.simulator)
     space = config.space
+    # Optuna 5 takes constraints per trial (Trial.set_constraint); older releases through constraints_func.
+    per_trial_constraints = hasattr(optuna.trial.Trial, "set_constraint")
+    sampler_options = {} if per_trial_constraints else {
+        "constraints_func": lambda trial: [trial.user_attrs.get("peak_torque_excess", 0.0)]}
     sampler = optuna.samplers.TPESampler(
         seed=config.sampler_seed, multivariate=True, n_startup_trials=max(1, min(10, config.budget // 4)),
-        constraints_func=lambda trial: [trial.user_attrs.get("peak_torque_excess", 0.0)])
+        **sampler_options)
     study = optuna.create_study(direction="minimize", sampler=sampler, study_name=f"{config.controller}-{config.variant}")
     study.enqueue_trial({name: float(np.clip(read_parameter(base, name), low, high)) for name, low, high in space})
     history: List[float] = []
@@ -221,6 +225,8 @@ def tune(config: TuneConfig, client=None, log=print) -> dict:
                 detail[scenario] = info
                 worst = max(worst, score)
             trial.set_user_attr("peak_torque_excess", float(peak_excess))
+            if per_trial_constraints:
+                trial.set_constraint("peak_torque_excess", float(peak_excess))
             trial.set_user_attr("detail", detail)
             study.tell(trial, worst)
             history.append(round(worst, 4))

@@ -1,0 +1,109 @@
+"""`afdsc tune`: a tiny Optuna study end to end, its objective, its output format and determinism."""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+import math
+
+import numpy as np
+import pytest
+
+pytest.importorskip("optuna")
+
+from afdsc import tuning  # noqa: E402
+from afdsc.cli import main  # noqa: E402
+
+HAVE_SIM = importlib.util.find_spec("afdsc.sim") is not None
+SIMULATOR = "contract-v1" if HAVE_SIM else "minimal"
+
+
+def tiny(**changes) -> tuning.TuneConfig:
+    values = dict(controller="afdsc", scenarios=("paper-a", "paper-b50"), budget=5, seeds=(100,), duration=0.6,
+                  parallel=2, simulator=SIMULATOR)
+    values.update(changes)
+    return tuning.TuneConfig(**values)
+
+
+def test_tiny_study_finds_its_best_and_is_reproducible():
+    entry = tuning.tune(tiny(), log=lambda s: None)
+    assert entry["evaluations"] == len(entry["history"]) == 5
+    assert entry["objective"] == pytest.approx(min(entry["history"]), abs=1e-4)
+    assert set(entry["detail"]) == {"paper-a", "paper-b50"}
+    # the first trial is the hand-set start point, so tuning never reports worse than it
+    start = tuning.start_gains("afdsc", "tuned", SIMULATOR)
+    assert entry["objective"] <= entry["history"][0] + 1e-9
+    assert set(entry["gains"]) == set(start)
+    again = tuning.tune(tiny(), log=lambda s: None)
+    assert again["history"] == entry["history"] and again["gains"] == entry["gains"]
+
+
+def test_gains_round_trip_into_a_controller():
+    entry = tuning.tune(tiny(budget=2), log=lambda s: None)
+    controller = tuning.controller_from_json(json.loads(json.dumps(entry["controller_kwargs"])))
+    torque = controller.step([1.05, 1.95, 3.1], [0.1, 0.2], [1.0, 2.0, 3.09], [-1.25, 0.0, 1.2566])
+    assert np.all(np.isfinite(torque))
+    assert controller.config["heading_weight"] == pytest.approx(entry["gains"]["heading_weight"])
+
+
+def test_objective_is_the_worst_ratio_to_table2_with_a_torque_penalty():
+    row = {"max_error_x": 0.0019, "max_error_y": 0.0029 * 1.5, "max_error_theta": 0.0, "settling_time_s": 0.2,
+           "peak_torque_nm": 4.0}
+    score, detail = tuning.scenario_score([row], "paper-a", 10.0)
+    assert score == pytest.approx(1.5)
+    saturated = dict(row, peak_torque_nm=10.0)
+    assert tuning.scenario_score([saturated], "paper-a", 10.0)[0] == pytest.approx(2.5)
+    never = dict(row, settling_time_s=None)
+    assert tuning.scenario_score([never], "paper-a", 10.0)[0] == pytest.approx(10.0 / 0.4)
+    assert tuning.scenario_score([dict(row, max_error_x=math.inf)], "paper-a", 10.0)[0] == 1e3
+
+
+def test_parameters_map_onto_gains_by_axis():
+    base = {"c1": [1.0, 1.0, 1.0], "c2": [0.5, 0.5, 0.5], "fuzzy": {"scale": 1.0, "e_range": 0.05, "de_range": 0.5},
+            "heading_weight": 1.0}
+    gains = tuning.apply_parameters(base, {"c1_xy": 4.0, "c1_theta": 9.0, "c2": 2.0, "fuzzy_scale": 3.0,
+                                           "heading_weight": 0.01})
+    assert gains["c1"] == [4.0, 4.0, 9.0] and gains["c2"] == [2.0] * 3 and gains["fuzzy"]["scale"] == 3.0
+    assert tuning.read_parameter(gains, "c1_theta") == 9.0 and base["c1"] == [1.0, 1.0, 1.0]
+
+
+def test_config_errors_name_the_option():
+    with pytest.raises(ValueError, match="^--budget"):
+        tiny(budget=0)
+    with pytest.raises(ValueError, match="^--scenario"):
+        tiny(scenarios=("paper-literal",))
+    with pytest.raises(ValueError, match="^--controller/--variant"):
+        tiny(controller="pid")
+
+
+def test_cli_merges_into_a_tuned_gains_file(tmp_path):
+    out = tmp_path / "tuned_gains.json"
+    out.write_text(json.dumps({"contract": "v1", "variants": {"tuned": {"dsc": {"gains": {"kept": True}}}}}))
+    status = main(["tune", "--controller", "afdsc", "--scenario", "paper-a", "--budget", "3", "--seeds", "100",
+                   "--duration", "0.6", "--parallel", "3", "--local", "--simulator", SIMULATOR, "--out", str(out)])
+    assert status == 0
+    doc = json.loads(out.read_text())
+    assert doc["variants"]["tuned"]["dsc"] == {"gains": {"kept": True}}
+    entry = doc["variants"]["tuned"]["afdsc"]
+    assert entry["evaluations"] == 3 and "controller_kwargs" in entry
+    assert doc["procedures"]["tuned/afdsc"]["command"].startswith("afdsc tune --controller afdsc")
+    assert (tmp_path / "tuned_gains-afdsc-tuned-history.png").stat().st_size > 1000
+
+
+@pytest.mark.skipif(not HAVE_SIM, reason="needs the contract-v1 simulator and its tuned gains (issue 3)")
+def test_the_objective_reproduces_the_stored_tuned_gains_score():
+    """Issue 3's tuned_gains.json records each controller's objective J under the same procedure (seeds
+    100-102, 10 s, paper-a and paper-b50): evaluating those gains with `afdsc tune`'s objective gives it back."""
+    from afdsc.sim.baselines import tuned_gains
+
+    stored = tuned_gains().get("tuned", {}).get("afdsc")
+    if stored is None:
+        pytest.skip("no tuned afdsc gains stored yet")
+    from afdsc.montecarlo import RunBatch, run_batch
+
+    worst = 0.0
+    for scenario in ("paper-a", "paper-b50"):
+        rows = run_batch(RunBatch(scenario, "afdsc", json.dumps(stored["gains"], sort_keys=True), ((),),
+                                  (100, 101, 102), 10.0))
+        worst = max(worst, tuning.scenario_score(rows, scenario, 10.0)[0])
+    assert worst == pytest.approx(stored["objective"], abs=1e-3)
