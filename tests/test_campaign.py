@@ -32,7 +32,7 @@ TIMING_COLUMNS = {"wall_time_s", "task_wall_time_s"}
 def small_spec(**changes) -> dict:
     spec = {
         "name": "test-small", "simulator": SIMULATOR, "duration": 1.5, "batch_size": 2,
-        "scenarios": ["paper-b50"], "controllers": ["afdsc", "dsc"], "seeds": "0-1",
+        "scenarios": ["paper-b50"], "controllers": {"afdsc": "start", "dsc": "start"}, "seeds": "0-1",
         "sweep": {"parameters": {"plant.mass": [8.0, 30.0], "plant.rolling_resistance": [0.01, 0.03]}},
     }
     spec.update(changes)
@@ -210,13 +210,16 @@ def test_batch_equals_the_simulators_own_loop(monkeypatch):
     from afdsc.sim import scenarios
 
     duration, seeds = 0.8, (0, 3)
-    batch = RunBatch("paper-b50", "afdsc", json.dumps(cp.base_gains("afdsc", "tuned", "contract-v1")),
+    batch = RunBatch("paper-b50", "afdsc", json.dumps(cp.base_gains("afdsc", "start", "contract-v1")),
                      points=((), (("mass", 20.0),)), seeds=seeds, duration=duration)
     rows = run_batch(batch)
-    expected = list(scenarios.simulate("paper-b50", "afdsc", seeds=seeds, duration=duration, record_c3=False).per_seed)
+    gains = json.loads(batch.gains_json)
+    expected = list(scenarios.simulate("paper-b50", "afdsc", seeds=seeds, duration=duration, gains=gains,
+                                       record_c3=False).per_seed)
     heavier = replace(scenarios.SCENARIOS["paper-b50"], plant=scenarios.SCENARIOS["paper-b50"].plant.with_mass(20.0))
     monkeypatch.setitem(scenarios.SCENARIOS, "paper-b50", heavier)
-    expected += scenarios.simulate("paper-b50", "afdsc", seeds=seeds, duration=duration, record_c3=False).per_seed
+    expected += scenarios.simulate("paper-b50", "afdsc", seeds=seeds, duration=duration, gains=gains,
+                                   record_c3=False).per_seed
     for row, want in zip(rows, expected):
         assert row["seed"] == want["seed"]
         for axis in ("x", "y", "theta"):
@@ -364,7 +367,12 @@ def test_scheduler_and_two_workers_survive_a_killed_worker(tmp_path, processes, 
     campaign = processes.start([sys.executable, "-m", "afdsc.cli", "campaign", str(spec_path), "--out", str(out),
                                 "--scheduler", address, "--no-plots"], tmp_path / "campaign.log")
     total = len(cp.plan_tasks(cp.spec_from_mapping(spec_data)))
-    wait_for(lambda: len(list((out / "parts").glob("*.parquet"))) >= 1, 120, "the first part file")
+    def first_part():
+        if campaign.poll() is not None:
+            raise AssertionError("the campaign stopped early:\n" + (tmp_path / "campaign.log").read_text())
+        return len(list((out / "parts").glob("*.parquet"))) >= 1
+
+    wait_for(first_part, 120, "the first part file")
     with Client(address, timeout="30s") as client:
         # the worker to kill is one that holds a campaign task right now (it dies mid-task)
         busy = wait_for(lambda: {client.scheduler_info()["workers"][w]["name"]: keys
@@ -378,3 +386,15 @@ def test_scheduler_and_two_workers_survive_a_killed_worker(tmp_path, processes, 
     rows = rows_by_run(out / "results.parquet")
     assert_same_rows(rows, rows_by_run(reference_run.results_path))
     assert len(list((out / "parts").glob("*.parquet"))) == total
+
+
+@pytest.mark.parametrize("path", sorted((Path(__file__).resolve().parents[1] / "campaigns").glob("*.yaml")),
+                         ids=lambda p: p.name)
+def test_shipped_campaign_specs_are_valid(path):
+    spec = cp.load_spec(path)
+    if HAVE_SIM:
+        from afdsc.sim.baselines import tuned_gains
+
+        if not tuned_gains():
+            pytest.skip("the specs run issue 3's tuned gains, not in this build yet")
+        assert sum(t.runs for t in cp.plan_tasks(spec)) >= len(spec.seeds)

@@ -1,0 +1,140 @@
+"""Campaign throughput on this machine: ≥ 10,000 closed-loop runs of 20 s, and one worker against two.
+
+    python benchmarks/bench_campaign.py [--runs 10000] [--duration 20] [--batch 500] [--out DIR] [--quick]
+
+1. ``BatchController.step`` alone, N = the campaign's batch size, robots in varied states: its
+   robot-steps/s on one core (median of repeats) — the reference figure, taken in this same run;
+2. the big campaign (paper-a, AFDSC, 'tuned', mass × floor-friction grid × seeds) on a LocalCluster of 2
+   workers: wall time, runs/s, robot-steps/s per core and its ratio to (1);
+3. a smaller campaign of the same batches on 1 worker and then on 2: the speed-up.
+
+Prints a Markdown table; BENCHMARKS.md keeps the figures with the command, commit and machine.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import shutil
+import statistics
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _common import provenance, table  # noqa: E402
+
+import afdsc  # noqa: E402
+from afdsc import campaign as cp  # noqa: E402
+
+
+def spec_for(runs: int, duration: float, batch: int, simulator: str, name: str) -> cp.CampaignSpec:
+    """paper-a (contract v1's rolling plant) under AFDSC over a 10 × 10 grid of mass 5-60 kg × rolling
+    resistance 0.005-0.05, seeds filling up to `runs`."""
+    parameters = {"plant.mass": [float(m) for m in np.linspace(5, 60, 10)],
+                  "plant.rolling_resistance": [float(c) for c in np.linspace(0.005, 0.05, 10)]}
+    points = 100
+    seeds = max(1, -(-runs // points))
+    return cp.spec_from_mapping({
+        "name": name, "simulator": simulator, "duration": duration, "batch_size": batch, "scenarios": ["paper-a"],
+        "controllers": {"afdsc": _variant(simulator)}, "seeds": seeds,
+        "sweep": {"parameters": parameters},
+    })
+
+
+def _variant(simulator: str) -> str:
+    """Issue 3's tuned gains where the build has them, else the hand-set start point."""
+    if simulator != "contract-v1":
+        return "start"
+    from afdsc.sim.baselines import tuned_gains
+
+    return "tuned" if "afdsc" in tuned_gains().get("tuned", {}) else "start"
+
+
+def batch_controller_rate(n: int, repeats: int, simulator: str) -> float:
+    """BatchController.step alone with the campaign's gains, robot-steps/s, one core (median of repeats)."""
+    from afdsc.tuning import controller_kwargs
+
+    kw = controller_kwargs("afdsc", cp.base_gains("afdsc", _variant(simulator), simulator))
+    fuzzy = kw.pop("fuzzy")
+    kwargs = dict(kw, fuzzy=afdsc.FuzzyGain(**fuzzy))
+    batch = afdsc.BatchController(n, **kwargs)
+    rng = np.random.default_rng(0)
+    arrays = [rng.normal(0, 0.1, (n, 3)), rng.normal(0, 0.1, (n, 2)), rng.normal(0, 0.1, (n, 3)),
+              rng.normal(0, 0.1, (n, 3)), rng.normal(0, 0.1, (n, 3))]
+    inner = max(1, 400_000 // n)
+    samples = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        for _ in range(inner):
+            batch.step(*arrays)
+        samples.append((time.perf_counter() - start) / inner)
+    return n / statistics.median(samples)
+
+
+def _have_sim() -> bool:
+    import importlib.util
+
+    return importlib.util.find_spec("afdsc.sim") is not None
+
+
+def timed_campaign(spec: cp.CampaignSpec, workers: int, out: Path):
+    if out.exists():
+        shutil.rmtree(out)
+    result = cp.run_campaign(spec, out, cp.ClusterOptions(workers=workers), progress_stream=sys.stderr)
+    import pyarrow.parquet as pq
+
+    steps = int(np.sum(pq.read_table(result.results_path, columns=["robot_steps"]).column(0).to_numpy()))
+    return result, steps
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--runs", type=int, default=10_000)
+    parser.add_argument("--duration", type=float, default=20.0)
+    parser.add_argument("--batch", type=int, default=500)
+    parser.add_argument("--scaling-runs", type=int, default=2_000, help="runs of the 1-vs-2-worker comparison")
+    parser.add_argument("--out", default=None, help="keep the campaigns' output here (default: a temp folder)")
+    parser.add_argument("--quick", action="store_true", help="tiny sizes, for a smoke run of this script")
+    args = parser.parse_args()
+    if args.quick:
+        args.runs, args.duration, args.batch, args.scaling_runs = 200, 1.0, 50, 200
+    simulator = "contract-v1" if _have_sim() else "minimal"
+    root = Path(args.out or tempfile.mkdtemp(prefix="bench-campaign-"))
+    root.mkdir(parents=True, exist_ok=True)
+    load_before = os.getloadavg()
+
+    rate_alone = batch_controller_rate(args.batch, 7 if args.quick else 21, simulator)
+    big = spec_for(args.runs, args.duration, args.batch, simulator, "bench-big")
+    result, steps = timed_campaign(big, 2, root / "big")
+    per_core = steps / result.wall_time_s / 2
+    small = spec_for(args.scaling_runs, args.duration, args.batch, simulator, "bench-scaling")
+    one, steps_one = timed_campaign(small, 1, root / "one")
+    two, steps_two = timed_campaign(small, 2, root / "two")
+    load_after = os.getloadavg()
+
+    rows = [
+        ["simulator", simulator, ""],
+        ["runs × simulated duration", f"{result.runs:,} × {args.duration:g} s ({len(cp.plan_tasks(big))} tasks of "
+                                      f"≤ {args.batch} runs)", "≥ 10,000 × 20 s"],
+        ["wall time, LocalCluster of 2 workers", f"{result.wall_time_s:.1f} s", ""],
+        ["runs/s", f"{result.runs / result.wall_time_s:.1f}", ""],
+        ["closed-loop robot-steps/s per core", f"{per_core / 1e6:.3f} M", ""],
+        [f"BatchController.step alone, N = {args.batch}, one core (same run)", f"{rate_alone / 1e6:.3f} M", ""],
+        ["ratio campaign per core / BatchController alone", f"{per_core / rate_alone:.2f}", "≥ 0.5"],
+        [f"{small.name}: {one.runs:,} runs on 1 worker", f"{one.wall_time_s:.1f} s", ""],
+        [f"{small.name}: same on 2 workers", f"{two.wall_time_s:.1f} s", ""],
+        ["speed-up 1 → 2 workers", f"{one.wall_time_s / two.wall_time_s:.2f}×", "≤ 2"],
+    ]
+    print(f"Campaigns, {provenance()}; load average before {load_before[0]:.1f}, after {load_after[0]:.1f}")
+    print(table(["what", "figure", "target"], rows))
+    print()
+    print(result.summary)
+    print(f"output: {root}")
+
+
+if __name__ == "__main__":
+    main()
