@@ -66,13 +66,14 @@ def batch_controller_rate(n: int, repeats: int, simulator: str) -> float:
     arrays = [rng.normal(0, 0.1, (n, 3)), rng.normal(0, 0.1, (n, 2)), rng.normal(0, 0.1, (n, 3)),
               rng.normal(0, 0.1, (n, 3)), rng.normal(0, 0.1, (n, 3))]
     inner = max(1, 400_000 // n)
-    samples = []
+    wall, cpu = [], []
     for _ in range(repeats):
-        start = time.perf_counter()
+        start, cpu_start = time.perf_counter(), time.process_time()
         for _ in range(inner):
             batch.step(*arrays)
-        samples.append((time.perf_counter() - start) / inner)
-    return n / statistics.median(samples)
+        wall.append((time.perf_counter() - start) / inner)
+        cpu.append((time.process_time() - cpu_start) / inner)
+    return n / statistics.median(wall), n / statistics.median(cpu)
 
 
 def _have_sim() -> bool:
@@ -87,8 +88,10 @@ def timed_campaign(spec: cp.CampaignSpec, workers: int, out: Path):
     result = cp.run_campaign(spec, out, cp.ClusterOptions(workers=workers), progress_stream=sys.stderr)
     import pyarrow.parquet as pq
 
-    steps = int(np.sum(pq.read_table(result.results_path, columns=["robot_steps"]).column(0).to_numpy()))
-    return result, steps
+    table = pq.read_table(result.results_path, columns=["task_id", "robot_steps", "task_cpu_time_s"]).to_pydict()
+    steps = int(np.sum(table["robot_steps"]))
+    cpu = sum(dict(zip(table["task_id"], table["task_cpu_time_s"])).values())  # one CPU time per task
+    return result, steps, cpu
 
 
 def main() -> None:
@@ -107,13 +110,15 @@ def main() -> None:
     root.mkdir(parents=True, exist_ok=True)
     load_before = os.getloadavg()
 
-    rate_alone = batch_controller_rate(args.batch, 7 if args.quick else 21, simulator)
+    rate_alone, rate_alone_cpu = batch_controller_rate(args.batch, 7 if args.quick else 21, simulator)
     big = spec_for(args.runs, args.duration, args.batch, simulator, "bench-big")
-    result, steps = timed_campaign(big, 2, root / "big")
+    result, steps, cpu = timed_campaign(big, 2, root / "big")
     per_core = steps / result.wall_time_s / 2
+    per_cpu_second = steps / cpu
+    load_mid = os.getloadavg()
     small = spec_for(args.scaling_runs, args.duration, args.batch, simulator, "bench-scaling")
-    one, steps_one = timed_campaign(small, 1, root / "one")
-    two, steps_two = timed_campaign(small, 2, root / "two")
+    one, _, _ = timed_campaign(small, 1, root / "one")
+    two, _, _ = timed_campaign(small, 2, root / "two")
     load_after = os.getloadavg()
 
     rows = [
@@ -122,14 +127,18 @@ def main() -> None:
                                       f"≤ {args.batch} runs)", "≥ 10,000 × 20 s"],
         ["wall time, LocalCluster of 2 workers", f"{result.wall_time_s:.1f} s", ""],
         ["runs/s", f"{result.runs / result.wall_time_s:.1f}", ""],
-        ["closed-loop robot-steps/s per core", f"{per_core / 1e6:.3f} M", ""],
-        [f"BatchController.step alone, N = {args.batch}, one core (same run)", f"{rate_alone / 1e6:.3f} M", ""],
-        ["ratio campaign per core / BatchController alone", f"{per_core / rate_alone:.2f}", "≥ 0.5"],
+        ["closed-loop robot-steps/s per core (wall time × 2 cores)", f"{per_core / 1e6:.3f} M", ""],
+        ["closed-loop robot-steps per worker CPU-second", f"{per_cpu_second / 1e6:.3f} M", ""],
+        [f"BatchController.step alone, N = {args.batch}, one core (same run): per wall s / per CPU s",
+         f"{rate_alone / 1e6:.3f} M / {rate_alone_cpu / 1e6:.3f} M", ""],
+        ["ratio campaign / BatchController alone (wall; CPU)",
+         f"{per_core / rate_alone:.3f}; {per_cpu_second / rate_alone_cpu:.3f}", "≥ 0.5"],
         [f"{small.name}: {one.runs:,} runs on 1 worker", f"{one.wall_time_s:.1f} s", ""],
         [f"{small.name}: same on 2 workers", f"{two.wall_time_s:.1f} s", ""],
         ["speed-up 1 → 2 workers", f"{one.wall_time_s / two.wall_time_s:.2f}×", "≤ 2"],
     ]
-    print(f"Campaigns, {provenance()}; load average before {load_before[0]:.1f}, after {load_after[0]:.1f}")
+    print(f"Campaigns, {provenance()}; 1-min load average before {load_before[0]:.1f}, after the big campaign "
+          f"{load_mid[0]:.1f}, at the end {load_after[0]:.1f}")
     print(table(["what", "figure", "target"], rows))
     print()
     print(result.summary)

@@ -26,7 +26,7 @@ HAVE_SIM = importlib.util.find_spec("afdsc.sim") is not None
 # The real simulator once issue 3 is in the build; the minimal plant only keeps the machinery testable without it.
 SIMULATOR = "contract-v1" if HAVE_SIM else "minimal"
 # Columns that legitimately differ between two runs of the same task (timings).
-TIMING_COLUMNS = {"wall_time_s", "task_wall_time_s"}
+TIMING_COLUMNS = {"wall_time_s", "task_wall_time_s", "task_cpu_time_s"}
 
 
 def small_spec(**changes) -> dict:

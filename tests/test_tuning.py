@@ -5,6 +5,7 @@ from __future__ import annotations
 import importlib.util
 import json
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -107,3 +108,26 @@ def test_the_objective_reproduces_the_stored_tuned_gains_score():
                                   (100, 101, 102), 10.0))
         worst = max(worst, tuning.scenario_score(rows, scenario, 10.0)[0])
     assert worst == pytest.approx(stored["objective"], abs=1e-3)
+
+
+ISSUE3_TUNER = Path(__file__).resolve().parents[1] / "benchmarks" / "tune.py"
+
+
+@pytest.mark.skipif(not (HAVE_SIM and ISSUE3_TUNER.exists()), reason="needs issue 3's simulator and benchmarks/tune.py")
+def test_lhs_local_reproduces_issue3s_tuner(monkeypatch):
+    """`afdsc tune --sampler lhs-local` makes the same draws and decisions as issue 3's benchmarks/tune.py
+    (here on a small budget and short runs), so it regenerates python/afdsc/sim/tuned_gains.json."""
+    spec = importlib.util.spec_from_file_location("issue3_tune", ISSUE3_TUNER)
+    issue3 = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(issue3)
+    monkeypatch.setattr(issue3, "BUDGET", (1, 3, 4))
+    monkeypatch.setattr(issue3, "DURATION", 0.8)
+    monkeypatch.setattr(issue3, "SEEDS", (100, 101))
+    theirs = issue3.tune("dsc", "tuned", log=lambda s: None)
+    ours = tuning.tune(tuning.TuneConfig(controller="dsc", scenarios=("paper-a", "paper-b50"), budget=8,
+                                         seeds=(100, 101), duration=0.8, parallel=2, sampler="lhs-local"),
+                       log=lambda s: None)
+    assert ours["history"] == pytest.approx(theirs["history"], abs=2e-4)
+    assert ours["objective"] == pytest.approx(theirs["objective"], rel=1e-9)
+    for key, value in theirs["gains"].items():
+        assert ours["gains"][key] == pytest.approx(value, rel=1e-12), key

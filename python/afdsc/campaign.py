@@ -493,7 +493,8 @@ def result_schema(spec: CampaignSpec):
     fields += [(p.name, pa.float64()) for p in spec.parameters]
     fields += [("gains_json", pa.string()), ("duration_s", pa.float64()), ("metric_window_start_s", pa.float64())]
     fields += [(m, pa.bool_() if m == "diverged" else pa.float64()) for m in METRIC_COLUMNS]
-    fields += [("wall_time_s", pa.float64()), ("task_wall_time_s", pa.float64()), ("robot_steps", pa.int64()),
+    fields += [("wall_time_s", pa.float64()), ("task_wall_time_s", pa.float64()), ("task_cpu_time_s", pa.float64()),
+               ("robot_steps", pa.int64()),
                ("simulator", pa.string()), ("contract", pa.string()), ("package_version", pa.string()),
                ("git_commit", pa.string())]
     return pa.schema(fields)
@@ -516,6 +517,7 @@ def task_rows(spec: CampaignSpec, task: Task, raw_rows: Sequence[Mapping[str, An
         row.update({"gains_json": task.batch.gains_json, "duration_s": task.batch.duration, "metric_window_start_s": start})
         row.update({m: raw[m] for m in METRIC_COLUMNS})
         row.update({"wall_time_s": raw["wall_time_s"], "task_wall_time_s": raw["task_wall_time_s"],
+                    "task_cpu_time_s": raw["task_cpu_time_s"],
                     "robot_steps": raw["robot_steps"], "simulator": task.batch.simulator,
                     "contract": provenance.contract, "package_version": provenance.package_version,
                     "git_commit": provenance.git_commit})
@@ -582,6 +584,7 @@ class Progress:
         self.stream = stream
         self.tty = hasattr(stream, "isatty") and stream.isatty()
         self._last_decile = -1
+        self._last_line = ""
         self.skipped = done_tasks
 
     def advance(self, runs: int) -> None:
@@ -602,6 +605,9 @@ class Progress:
         bar = "#" * int(30 * fraction)
         line = (f"[{bar:<30}] {self.done_tasks}/{self.total_tasks} tasks, {self.done_runs}/{self.total_runs} runs, "
                 f"{elapsed:.0f} s" + (f", ETA {eta:.0f} s" if math.isfinite(eta) and remaining_tasks else ""))
+        if final and not self.tty and line.split(" runs,")[0] == self._last_line.split(" runs,")[0]:
+            return
+        self._last_line = line
         self.stream.write(("\r" + line) if self.tty else (line + "\n"))
         if final and self.tty:
             self.stream.write("\n")

@@ -180,14 +180,14 @@ def wrap_angle(angle: np.ndarray) -> np.ndarray:
 def run_batch(batch: RunBatch) -> List[Dict[str, object]]:
     """Runs every (point, seed) of the batch together; one row per run, points outer, seeds inner. Each row
     holds the plant overrides (``plant.NAME``), the seed and the metrics; the campaign adds the rest."""
-    start = time.perf_counter()
+    start, cpu_start = time.perf_counter(), time.process_time()
     if batch.simulator == "minimal":
         metrics, robot_steps = _run_minimal(batch)
     else:
         from afdsc import simloop  # noqa: PLC0415 - needs afdsc.sim (issue 3)
 
         metrics, robot_steps = simloop.run(batch)
-    wall = time.perf_counter() - start
+    wall, cpu = time.perf_counter() - start, time.process_time() - cpu_start
     rows = []
     i = 0
     for point in batch.points:
@@ -197,6 +197,8 @@ def run_batch(batch: RunBatch) -> List[Dict[str, object]]:
             row.update(metrics[i])
             row["wall_time_s"] = wall / batch.runs
             row["task_wall_time_s"] = wall
+            # CPU seconds of the worker process: a per-core speed that other jobs on a shared machine do not skew
+            row["task_cpu_time_s"] = cpu
             row["robot_steps"] = robot_steps // batch.runs
             rows.append(row)
             i += 1

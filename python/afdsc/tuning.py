@@ -13,12 +13,13 @@ run. J ≤ 1 means every Table 2 figure is met. **Torque limit**: a scenario who
 reaches 99.9 % of the 10 N·m limit (saturating in steady state) adds 1 to its score; the same condition is
 given to Optuna's TPE sampler as a constraint.
 
-Search: the first trial is the controller's hand-set start point (``afdsc.sim.baselines.START_GAINS``), the
-others TPE (multivariate, seeded) over log-uniform ranges, :data:`SPACES` (the ranges of issue 3's
-``benchmarks/tune.py``). Trials are asked in rounds of ``--parallel`` and evaluated as campaign batches on
-Dask (a LocalCluster, or ``--scheduler``), so a round's scenarios run in parallel; rounds of a fixed size
-keep a seeded study reproducible whatever the cluster. The budget N counts trials, the same N for every
-controller.
+Search (``--sampler``): the first trial is the controller's hand-set start point
+(``afdsc.sim.baselines.START_GAINS``); then either Optuna's TPE (``tpe``, multivariate, seeded) or issue 3's
+procedure (``lhs-local``: a Latin hypercube, then Gaussian steps around the best), over log-uniform ranges,
+:data:`SPACES` (the ranges of issue 3's ``benchmarks/tune.py``). Trials are evaluated in rounds of
+``--parallel`` as campaign batches on Dask (a LocalCluster, or ``--scheduler``), so a round's trials and
+scenarios run in parallel; rounds of a fixed size keep a seeded study reproducible whatever the cluster.
+The budget N counts trials, the same N for every controller.
 
 Output (``--out FILE.json``): issue 3's ``tuned_gains.json`` layout, ``{"contract", "procedure",
 "variants": {VARIANT: {KIND: {"gains", "objective", "detail", "evaluations", "history"}}}}``, merged into an
@@ -46,6 +47,10 @@ TABLE2 = {"A": (0.0038, 0.0029, 0.0021, 0.4), "B": (0.0063, 0.0049, 0.0035, 0.8)
 SCENARIO_CASE = {"paper-a": "A", "slip": "A", "paper-b": "B", "paper-b50": "B", "load-step": "B"}
 TORQUE_LIMIT = 10.0
 VARIANTS = ("tuned", "tuned-w1")
+#: "tpe": Optuna's TPE; "lhs-local": issue 3's procedure (start point, Latin hypercube over half the rest of
+#: the budget, then Gaussian steps in log space around the best, σ 0.5 → 0.05), which reproduces
+#: python/afdsc/sim/tuned_gains.json given its budget (80), seeds (100-102), duration (10 s) and seed 0.
+SAMPLERS = ("tpe", "lhs-local")
 
 _CORE_LAW = [("c1_xy", 1, 100), ("c1_theta", 1, 100), ("lam_xy", 1, 100), ("lam_theta", 1, 100), ("c2", 0.01, 5),
              ("filter_time", 0.001, 0.05)]
@@ -76,8 +81,11 @@ class TuneConfig:
     parallel: int = 4
     sampler_seed: int = 0
     simulator: str = "contract-v1"
+    sampler: str = "tpe"
 
     def __post_init__(self) -> None:
+        if self.sampler not in SAMPLERS:
+            raise ValueError(f"--sampler: expected one of {SAMPLERS}, got {self.sampler!r}")
         if (self.controller, self.variant) not in SPACES:
             known = sorted({k for k, _ in SPACES})
             raise ValueError(f"--controller/--variant: no search space for {self.controller!r} ({self.variant!r}); "
@@ -157,7 +165,10 @@ def scenario_score(rows: Sequence[Mapping[str, Any]], scenario: str, duration: f
     """One scenario's term of J from its runs' metric rows (see the module docstring)."""
     x, y, theta, settling = TABLE2[SCENARIO_CASE[scenario]]
     medians = [_median([r[f"max_error_{axis}"] for r in rows], math.inf) for axis in ("x", "y", "theta")]
-    settle = _median([r["settling_time_s"] for r in rows], duration)
+    # afdsc.metrics' median: a run that never settles counts as +inf; a median that never settles counts as
+    # settling at the end of the run
+    settle = _median([r["settling_time_s"] for r in rows], math.inf)
+    settle = duration if math.isinf(settle) else settle
     peak = _median([r["peak_torque_nm"] for r in rows], math.inf)
     ratios = [medians[0] / x, medians[1] / y, medians[2] / theta, settle / settling]
     score = max(ratios) if all(math.isfinite(r) for r in ratios) else 1e3
@@ -175,8 +186,61 @@ def _evaluate(batch: RunBatch) -> List[Dict[str, Any]]:
         return [{"error": str(error)}]
 
 
+class _Evaluator:
+    """Scores rounds of gains: each (gains, scenario) is one campaign batch, on Dask when a client is given."""
+
+    def __init__(self, config: TuneConfig, client):
+        self.config, self.client = config, client
+
+    def __call__(self, gains_list: Sequence[dict]) -> List[Tuple[float, dict, float]]:
+        config = self.config
+        batches = [RunBatch(scenario=scenario, controller=config.controller, gains_json=json.dumps(gains, sort_keys=True),
+                            points=((),), seeds=tuple(config.seeds), duration=config.duration,
+                            simulator=config.simulator)
+                   for gains in gains_list for scenario in config.scenarios]
+        if self.client is None:
+            results = [_evaluate(b) for b in batches]
+        else:
+            results = self.client.gather(self.client.map(_evaluate, batches, pure=False, retries=2))
+        scored = []
+        for i in range(len(gains_list)):
+            worst, detail, peak_excess = 0.0, {}, 0.0
+            for j, scenario in enumerate(config.scenarios):
+                rows = results[i * len(config.scenarios) + j]
+                if "error" in rows[0]:
+                    score, info = 1e3, {"error": rows[0]["error"]}
+                else:
+                    score, info = scenario_score(rows, scenario, config.duration)
+                    peak_excess = max(peak_excess, info["peak_torque_nm"] - 0.999 * TORQUE_LIMIT)
+                detail[scenario] = info
+                worst = max(worst, score)
+            scored.append((min(worst, 1e3), detail, peak_excess))
+        return scored
+
+
 def tune(config: TuneConfig, client=None, log=print) -> dict:
-    """Runs the study; returns the tuned_gains.json entry (gains, objective, detail, evaluations, history)."""
+    """Runs the search; returns the tuned_gains.json entry (gains, objective, detail, evaluations, history)."""
+    began = time.perf_counter()
+    evaluate = _Evaluator(config, client)
+    search = _tune_lhs_local if config.sampler == "lhs-local" else _tune_tpe
+    best, history = search(config, evaluate, log)
+    log(f"{config.controller}/{config.variant}: best J = {best['objective']:.4f} (trial {best['trial']}) after "
+        f"{len(history)} trials, {time.perf_counter() - began:.0f} s")
+    entry = {"gains": best["gains"], "objective": best["objective"], "detail": best["detail"],
+             "evaluations": len(history), "history": history, "best_trial": best["trial"]}
+    if config.controller in ("afdsc", "dsc"):
+        entry["controller_kwargs"] = controller_kwargs(config.controller, best["gains"])
+    return entry
+
+
+def _report(config: TuneConfig, log, best: Optional[dict], number: int, score: float, gains: dict, detail: dict):
+    if best is None or score < best["objective"]:
+        log(f"  {config.controller}/{config.variant} trial {number:3d}: J = {score:.4f} {detail}")
+        return {"objective": score, "gains": gains, "detail": detail, "trial": number}
+    return best
+
+
+def _tune_tpe(config: TuneConfig, evaluate: _Evaluator, log):
     import optuna  # noqa: PLC0415
 
     optuna.logging.set_verbosity(optuna.logging.WARNING)
@@ -192,55 +256,66 @@ def tune(config: TuneConfig, client=None, log=print) -> dict:
     study = optuna.create_study(direction="minimize", sampler=sampler, study_name=f"{config.controller}-{config.variant}")
     study.enqueue_trial({name: float(np.clip(read_parameter(base, name), low, high)) for name, low, high in space})
     history: List[float] = []
-    trials_log: List[dict] = []
     best: Optional[dict] = None
-    began = time.perf_counter()
     while len(history) < config.budget:
-        round_size = min(config.parallel, config.budget - len(history))
-        trials = [study.ask() for _ in range(round_size)]
-        gains_of = []
-        batches = []
-        for trial in trials:
-            params = {name: trial.suggest_float(name, low, high, log=True) for name, low, high in space}
-            gains = apply_parameters(base, params)
-            gains_of.append(gains)
-            for scenario in config.scenarios:
-                batches.append(RunBatch(scenario=scenario, controller=config.controller,
-                                        gains_json=json.dumps(gains, sort_keys=True), points=((),),
-                                        seeds=tuple(config.seeds), duration=config.duration,
-                                        simulator=config.simulator))
-        if client is None:
-            results = [_evaluate(b) for b in batches]
-        else:
-            results = client.gather(client.map(_evaluate, batches, pure=False, retries=2))
-        for i, trial in enumerate(trials):
-            worst, detail, peak_excess = 0.0, {}, 0.0
-            for j, scenario in enumerate(config.scenarios):
-                rows = results[i * len(config.scenarios) + j]
-                if "error" in rows[0]:
-                    score, info = 1e3, {"error": rows[0]["error"]}
-                else:
-                    score, info = scenario_score(rows, scenario, config.duration)
-                    peak_excess = max(peak_excess, info["peak_torque_nm"] - 0.999 * TORQUE_LIMIT)
-                detail[scenario] = info
-                worst = max(worst, score)
+        trials = [study.ask() for _ in range(min(config.parallel, config.budget - len(history)))]
+        gains_list = [apply_parameters(base, {name: trial.suggest_float(name, low, high, log=True)
+                                              for name, low, high in space}) for trial in trials]
+        for trial, gains, (score, detail, peak_excess) in zip(trials, gains_list, evaluate(gains_list)):
             trial.set_user_attr("peak_torque_excess", float(peak_excess))
+            trial.set_user_attr("detail", detail)
             if per_trial_constraints:
                 trial.set_constraint("peak_torque_excess", float(peak_excess))
-            trial.set_user_attr("detail", detail)
-            study.tell(trial, worst)
-            history.append(round(worst, 4))
-            trials_log.append({"number": trial.number, "objective": worst, "params": trial.params})
-            if best is None or worst < best["objective"]:
-                best = {"objective": worst, "gains": gains_of[i], "detail": detail, "trial": trial.number}
-                log(f"  {config.controller}/{config.variant} trial {trial.number:3d}: J = {worst:.4f} {detail}")
-    log(f"{config.controller}/{config.variant}: best J = {best['objective']:.4f} (trial {best['trial']}) after "
-        f"{len(history)} trials, {time.perf_counter() - began:.0f} s")
-    entry = {"gains": best["gains"], "objective": best["objective"], "detail": best["detail"],
-             "evaluations": len(history), "history": history, "best_trial": best["trial"]}
-    if config.controller in ("afdsc", "dsc"):
-        entry["controller_kwargs"] = controller_kwargs(config.controller, best["gains"])
-    return entry
+            study.tell(trial, score)
+            history.append(round(score, 4))
+            best = _report(config, log, best, trial.number, score, gains, detail)
+    return best, history
+
+
+def _latin_hypercube(rng: np.random.Generator, n: int, dims: int) -> np.ndarray:
+    samples = np.empty((n, dims))
+    for j in range(dims):
+        samples[:, j] = (rng.permutation(n) + rng.random(n)) / n
+    return samples
+
+
+def _tune_lhs_local(config: TuneConfig, evaluate: _Evaluator, log):
+    """Issue 3's procedure, draw for draw (so that it reproduces the stored tuned gains): the start point, a
+    Latin hypercube of (budget − 1) // 2 points of the log box, then Gaussian steps around the best so far.
+    The hypercube is evaluated in rounds of ``parallel``; the local steps depend on the best so far, one by one."""
+    base = start_gains(config.controller, config.variant, config.simulator)
+    space = config.space
+    names = [s[0] for s in space]
+    lo, hi = np.log([s[1] for s in space]), np.log([s[2] for s in space])
+    rng = np.random.default_rng(config.sampler_seed)
+    start = [read_parameter(base, n) for n in names]
+    x0 = np.clip(np.log([v if v > 0 else math.exp(low) for v, low in zip(start, lo)]), lo, hi)
+    global_count = (config.budget - 1) // 2
+    local_count = config.budget - 1 - global_count
+    candidates = [x0] + [lo + u * (hi - lo) for u in _latin_hypercube(rng, global_count, len(names))]
+    history: List[float] = []
+    best: Optional[dict] = None
+    best_x = x0
+    for first in range(0, len(candidates), config.parallel):
+        xs = candidates[first:first + config.parallel]
+        gains_list = [apply_parameters(base, dict(zip(names, np.exp(x)))) for x in xs]
+        for x, gains, (score, detail, _) in zip(xs, gains_list, evaluate(gains_list)):
+            before = best
+            best = _report(config, log, best, len(history), score, gains, detail)
+            if best is not before:
+                best_x = x
+            history.append(round(score, 4))
+    for step in range(local_count):
+        sigma = 0.5 * (0.1 ** (step / max(1, local_count - 1)))
+        x = np.clip(best_x + sigma * rng.standard_normal(len(names)), lo, hi)
+        gains = apply_parameters(base, dict(zip(names, np.exp(x))))
+        score, detail, _ = evaluate([gains])[0]
+        before = best
+        best = _report(config, log, best, len(history), score, gains, detail)
+        if best is not before:
+            best_x = x
+        history.append(round(score, 4))
+    return best, history
 
 
 def controller_kwargs(kind: str, gains: Mapping[str, Any]) -> dict:
@@ -279,7 +354,8 @@ def write_result(path: str, config: TuneConfig, entry: dict) -> None:
         "tool": "afdsc tune (Optuna TPE, ask/tell on Dask)", "objective": OBJECTIVE_TEXT,
         "scenarios": list(config.scenarios), "seeds": list(config.seeds), "duration_s": config.duration,
         "window_s": [min(2.0, config.duration / 2), config.duration], "budget": config.budget,
-        "parallel": config.parallel, "sampler_seed": config.sampler_seed, "simulator": config.simulator,
+        "parallel": config.parallel, "sampler": config.sampler, "sampler_seed": config.sampler_seed,
+        "simulator": config.simulator,
         "command": command_of(config, path),
     }
     temporary = f"{path}.tmp-{os.getpid()}"
@@ -297,7 +373,7 @@ def command_of(config: TuneConfig, path: str) -> str:
     seeds = ",".join(str(s) for s in config.seeds)
     return (f"afdsc tune --controller {config.controller} --variant {config.variant} --scenario "
             f"{' '.join(config.scenarios)} --budget {config.budget} --seeds {seeds} --duration {config.duration:g} "
-            f"--parallel {config.parallel} --sampler-seed {config.sampler_seed} --out {path}")
+            f"--parallel {config.parallel} --sampler {config.sampler} --sampler-seed {config.sampler_seed} --out {path}")
 
 
 # ------------------------------------------------------------------------------------------------- the verb
@@ -311,6 +387,8 @@ def add_tune_arguments(parser) -> None:
     parser.add_argument("--seeds", default="100-102", help="tuning seeds (default 100-102, not the evaluation 0-9)")
     parser.add_argument("--duration", type=float, default=10.0, help="simulated seconds per run (default 10)")
     parser.add_argument("--parallel", type=int, default=4, help="trials per round, evaluated in parallel (default 4)")
+    parser.add_argument("--sampler", default="tpe", choices=SAMPLERS,
+                        help="'tpe' (Optuna, default) or 'lhs-local' (issue 3's procedure, reproduces its tuned gains)")
     parser.add_argument("--sampler-seed", type=int, default=0)
     parser.add_argument("--out", default="tuned_gains.json", help="JSON file the result is merged into")
     parser.add_argument("--scheduler", metavar="tcp://HOST:PORT", help="evaluate on this Dask cluster")
@@ -331,7 +409,8 @@ def run_tune_verb(args) -> int:
 
     config = TuneConfig(controller=args.controller, scenarios=tuple(args.scenario), budget=args.budget,
                         variant=args.variant, seeds=parse_seeds(args.seeds, "--seeds"), duration=args.duration,
-                        parallel=args.parallel, sampler_seed=args.sampler_seed, simulator=args.simulator)
+                        parallel=args.parallel, sampler_seed=args.sampler_seed, simulator=args.simulator,
+                        sampler=args.sampler)
     client = None
     if not args.local:
         client = dask_client(ClusterOptions(scheduler=args.scheduler, workers=args.workers))
