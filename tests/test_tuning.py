@@ -129,5 +129,5 @@ def test_lhs_local_reproduces_issue3s_tuner(monkeypatch):
                        log=lambda s: None)
     assert ours["history"] == pytest.approx(theirs["history"], abs=2e-4)
     assert ours["objective"] == pytest.approx(theirs["objective"], rel=1e-9)
-    for key, value in theirs["gains"].items():
-        assert ours["gains"][key] == pytest.approx(value, rel=1e-12), key
+    # the same draws through the same arithmetic: the very same gains
+    assert json.dumps(ours["gains"], sort_keys=True) == json.dumps(theirs["gains"], sort_keys=True)
