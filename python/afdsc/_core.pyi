@@ -1,6 +1,6 @@
 """Type stubs for the compiled core `afdsc._core` (Rust, pyo3)."""
 
-from typing import Dict, Optional, Sequence, Union, overload
+from typing import Dict, Optional, Sequence, Tuple, Union, overload
 
 import numpy as np
 import numpy.typing as npt
@@ -65,11 +65,16 @@ class FuzzyGain:
 _Fuzzy = Union[FuzzyGain, Sequence[FuzzyGain], None]
 
 class Controller:
-    """AFDSC for one robot (spec section 2); fuzzy=None gives fixed-gain DSC."""
+    """AFDSC for one robot (spec section 2); fuzzy=None gives fixed-gain DSC.
+
+    preset: "tuned" (the default: AFDSC-W tuned for contract v1) or "paper" (the paper's gains and printed
+    law); every other keyword overrides the preset's value.
+    """
 
     def __init__(
         self,
         *,
+        preset: Optional[str] = None,
         robot: Optional[Robot] = None,
         ts: Optional[float] = None,
         c1: Optional[_Gain] = None,
@@ -109,6 +114,7 @@ class BatchController:
         self,
         n: int,
         *,
+        preset: Optional[str] = None,
         robot: Optional[Robot] = None,
         ts: Optional[float] = None,
         c1: Optional[_Gain] = None,
@@ -137,3 +143,78 @@ class BatchController:
     def diagnostics(self) -> Dict[str, npt.NDArray[np.generic]]: ...
     @property
     def config(self) -> Dict[str, object]: ...
+
+class Plant:
+    """N simulated true robots (not the controller's model), RK4 under zero-order-held wheel torques."""
+
+    def __init__(
+        self,
+        poses: _Array,
+        *,
+        mass: float,
+        inertia: float,
+        wheel_radius: float,
+        half_track: float,
+        offset: float,
+        com_offset: float,
+        viscous: Sequence[float],
+        rolling_resistance: float,
+        gravity: float,
+        coulomb_smoothing: float,
+        torque_limit: float,
+        wheel_inertia: float,
+        mu: Optional[float] = None,
+        patch: Optional[Sequence[float]] = None,
+        drive_load_fraction: float = 0.8,
+        stick_speed: float = 1e-3,
+        stick_rate: float = 200.0,
+    ) -> None: ...
+    def set_mass(self, mass: float, inertia: float) -> None: ...
+    def step(
+        self, torques: _Array, duration: float, disturbance: Optional[_Array] = None, substep: float = 1e-4
+    ) -> None: ...
+    @property
+    def states(self) -> npt.NDArray[np.float64]: ...
+    def set_states(self, states: _Array) -> None: ...
+    @property
+    def poses(self) -> npt.NDArray[np.float64]: ...
+    @property
+    def forward_acceleration(self) -> npt.NDArray[np.float64]: ...
+    @property
+    def sliding(self) -> npt.NDArray[np.bool_]: ...
+    @property
+    def kinetic_energy(self) -> npt.NDArray[np.float64]: ...
+    @property
+    def time(self) -> float: ...
+    def __len__(self) -> int: ...
+
+class NoPathError(RuntimeError):
+    """No path joins the start to the goal on this grid."""
+
+class ExpansionLimitError(NoPathError):
+    """The search gave up after max_expansions expansions."""
+
+class PlanResult:
+    @property
+    def path(self) -> npt.NDArray[np.int64]:
+        """(K, 2) array of (row, col), start and reached goal included."""
+    @property
+    def cost(self) -> float: ...
+    @property
+    def expansions(self) -> int: ...
+    @property
+    def goal(self) -> Tuple[int, int]: ...
+
+def plan(
+    grid: Union[npt.NDArray[np.bool_], npt.NDArray[np.uint8]],
+    start: Sequence[int],
+    goal: Sequence[int],
+    *,
+    diagonal: bool = True,
+    corner_cutting: bool = False,
+    algorithm: str = "astar",
+    cost_multiplier: float = 2.0,
+    allow_unknown: bool = False,
+    goal_tolerance: float = 0.0,
+    max_expansions: Optional[int] = None,
+) -> PlanResult: ...

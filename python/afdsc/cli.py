@@ -28,8 +28,31 @@ def _version() -> str:
     return f"afdsc {__version__}"
 
 
+def _lazy(module: str, function: str) -> Callable:
+    """A verb's function, imported when the verb runs, so `afdsc --help` loads neither NumPy nor SciPy."""
+
+    def call(*args):
+        import importlib
+
+        return getattr(importlib.import_module(module), function)(*args)
+
+    return call
+
+
 # (name, help, add_arguments, run); each verb's functions live beside the code they drive.
-_VERBS: List["tuple[str, str, Callable[[argparse.ArgumentParser], None], Verb]"] = []
+_VERBS: List["tuple[str, str, Callable[[argparse.ArgumentParser], None], Verb]"] = [
+    ("demo", "the paper's room experiment (Table 3): plan, track, see the cartons, replan; cases A and B, "
+             "in simulation or over --serial; writes summary.json, PNGs and run.mcap",
+     _lazy("afdsc.mission", "add_arguments"), _lazy("afdsc.mission", "run")),
+    ("simulate", "run a simulation scenario of the paper's study (contract v1) and write metrics.json + plots",
+     _lazy("afdsc.sim.scenarios", "add_arguments"), _lazy("afdsc.sim.scenarios", "run_command")),
+    ("plan", "plan a path on a ROS map (YAML + image) and write it as JSON and PNG",
+     _lazy("afdsc.planning", "add_arguments"), _lazy("afdsc.planning", "run")),
+    ("emulate", "run the STM32 motor-board emulator on a pseudo-terminal or TCP port, with the plant behind it",
+     _lazy("afdsc.emulator", "add_arguments"), _lazy("afdsc.emulator", "main")),
+    ("bench", "a quick speed check of the installed package on this machine (controller, batch, A*, simulator)",
+     _lazy("afdsc.bench", "add_arguments"), _lazy("afdsc.bench", "run")),
+]
 
 
 def _lazy(module: str, function: str) -> Callable:

@@ -3,15 +3,17 @@
 //! The core is plain Rust; the Python extension `afdsc._core` lives in [`python`] behind the `python`
 //! cargo feature, which maturin turns on.
 
+pub mod astar;
 pub mod controller;
 pub mod error;
 pub mod fuzzy;
 pub mod model;
+pub mod plant;
 
 #[cfg(feature = "python")]
 mod python;
 
 pub use controller::{BatchController, Controller, ControllerConfig, Diagnostics};
-pub use error::ParameterError;
+pub use error::{ParameterError, PlanError};
 pub use fuzzy::{FuzzyGain, RulePreset};
 pub use model::RobotModel;
