@@ -55,17 +55,6 @@ _VERBS: List["tuple[str, str, Callable[[argparse.ArgumentParser], None], Verb]"]
 ]
 
 
-def _lazy(module: str, function: str) -> Callable:
-    """Imports a verb's module only when the verb runs or fills its parser (Dask, Optuna are slow imports)."""
-
-    def call(*args):
-        import importlib
-
-        return getattr(importlib.import_module(module), function)(*args)
-
-    return call
-
-
 _VERBS += [
     ("campaign", "run a Monte Carlo campaign (YAML spec) on Dask, one Parquet row per run",
      _lazy("afdsc.campaign", "add_campaign_arguments"), _lazy("afdsc.campaign", "run_campaign_verb")),

@@ -172,11 +172,6 @@ class StreamingMetrics:
         return out
 
 
-def wrap_angle(angle: np.ndarray) -> np.ndarray:
-    wrapped = np.mod(angle + math.pi, 2.0 * math.pi) - math.pi
-    return np.where(wrapped <= -math.pi, wrapped + 2.0 * math.pi, wrapped)
-
-
 def run_batch(batch: RunBatch) -> List[Dict[str, object]]:
     """Runs every (point, seed) of the batch together; one row per run, points outer, seeds inner. Each row
     holds the plant overrides (``plant.NAME``), the seed and the metrics; the campaign adds the rest."""
@@ -227,6 +222,7 @@ def _circle(t: np.ndarray, offset: float = 0.05):
 
 def _run_minimal(batch: RunBatch):
     import afdsc  # noqa: PLC0415
+    from afdsc.references import wrap_angle  # noqa: PLC0415
 
     if batch.controller not in ("afdsc", "dsc"):
         raise ValueError(f"controller: the minimal simulator drives only afdsc and dsc, got {batch.controller!r}")
