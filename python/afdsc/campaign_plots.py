@@ -78,7 +78,8 @@ def robustness_maps(results_path, x_param: str, y_param: str, out_dir, scenario:
             continue
         vmin, vmax = max(finite.min(), 1e-5), max(finite.max(), 2e-5)
         norm = LogNorm(vmin=vmin * 1e3, vmax=min(vmax, 10.0) * 1e3)
-        fig, axes = plt.subplots(1, len(kinds), figsize=(3.6 * len(kinds) + 1.2, 3.6), sharey=True, squeeze=False)
+        fig, axes = plt.subplots(1, len(kinds), figsize=(3.2 * len(kinds) + 1.0, 3.6), sharey=True, squeeze=False,
+                                 constrained_layout=True)
         mesh = None
         for ax, kind in zip(axes[0], kinds):
             pos, ratio = grids[kind]
@@ -97,7 +98,7 @@ def robustness_maps(results_path, x_param: str, y_param: str, out_dir, scenario:
         fig.suptitle(f"{sc}: max error over {_label(x_param)} × {_label(y_param)} (white: median max e_x, e_y, e_θ "
                      f"≤ Table 2 case {SCENARIO_CASE.get(sc, 'A')})", fontsize=9)
         path = Path(out_dir) / f"map-{sc}-{x_param.split('.')[-1]}-{y_param.split('.')[-1]}.png"
-        fig.savefig(path, dpi=110)
+        fig.savefig(path, dpi=110, bbox_inches="tight")
         plt.close(fig)
         written.append(path)
     return written
