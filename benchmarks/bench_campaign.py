@@ -88,10 +88,14 @@ def timed_campaign(spec: cp.CampaignSpec, workers: int, out: Path):
     result = cp.run_campaign(spec, out, cp.ClusterOptions(workers=workers), progress_stream=sys.stderr)
     import pyarrow.parquet as pq
 
-    table = pq.read_table(result.results_path, columns=["task_id", "robot_steps", "task_cpu_time_s"]).to_pydict()
+    table = pq.read_table(result.results_path,
+                          columns=["task_id", "robot_steps", "task_cpu_time_s", "task_wall_time_s"]).to_pydict()
     steps = int(np.sum(table["robot_steps"]))
-    cpu = sum(dict(zip(table["task_id"], table["task_cpu_time_s"])).values())  # one CPU time per task
-    return result, steps, cpu
+    per_task = dict(zip(table["task_id"], zip(table["task_cpu_time_s"], table["task_wall_time_s"])))
+    cpu = sum(c for c, _ in per_task.values())
+    # the share of a core each worker got while it ran a task: below 1 when other jobs shared the machine
+    share = cpu / sum(w for _, w in per_task.values())
+    return result, steps, cpu, share
 
 
 def main() -> None:
@@ -102,6 +106,7 @@ def main() -> None:
     parser.add_argument("--scaling-runs", type=int, default=2_000, help="runs of the 1-vs-2-worker comparison")
     parser.add_argument("--out", default=None, help="keep the campaigns' output here (default: a temp folder)")
     parser.add_argument("--quick", action="store_true", help="tiny sizes, for a smoke run of this script")
+    parser.add_argument("--scaling-only", action="store_true", help="only the 1-vs-2-worker comparison")
     args = parser.parse_args()
     if args.quick:
         args.runs, args.duration, args.batch, args.scaling_runs = 200, 1.0, 50, 200
@@ -110,38 +115,43 @@ def main() -> None:
     root.mkdir(parents=True, exist_ok=True)
     load_before = os.getloadavg()
 
-    rate_alone, rate_alone_cpu = batch_controller_rate(args.batch, 7 if args.quick else 21, simulator)
-    big = spec_for(args.runs, args.duration, args.batch, simulator, "bench-big")
-    result, steps, cpu = timed_campaign(big, 2, root / "big")
-    per_core = steps / result.wall_time_s / 2
-    per_cpu_second = steps / cpu
+    rows = [["simulator", simulator, ""]]
+    if not args.scaling_only:
+        rate_alone, rate_alone_cpu = batch_controller_rate(args.batch, 7 if args.quick else 21, simulator)
+        big = spec_for(args.runs, args.duration, args.batch, simulator, "bench-big")
+        result, steps, cpu, share = timed_campaign(big, 2, root / "big")
+        per_core = steps / result.wall_time_s / 2
+        per_cpu_second = steps / cpu
+        rows += [
+            ["runs × simulated duration", f"{result.runs:,} × {args.duration:g} s ({len(cp.plan_tasks(big))} tasks of "
+                                          f"≤ {args.batch} runs)", "≥ 10,000 × 20 s"],
+            ["wall time, LocalCluster of 2 workers", f"{result.wall_time_s:.1f} s", ""],
+            ["runs/s", f"{result.runs / result.wall_time_s:.1f}", ""],
+            ["share of a core each worker got (task CPU s / task wall s)", f"{share:.2f}", ""],
+            ["closed-loop robot-steps/s per core (wall time × 2 cores)", f"{per_core / 1e6:.3f} M", ""],
+            ["closed-loop robot-steps per worker CPU-second", f"{per_cpu_second / 1e6:.3f} M", ""],
+            [f"BatchController.step alone, N = {args.batch}, one core (same run): per wall s / per CPU s",
+             f"{rate_alone / 1e6:.3f} M / {rate_alone_cpu / 1e6:.3f} M", ""],
+            ["ratio campaign / BatchController alone (wall; CPU)",
+             f"{per_core / rate_alone:.3f}; {per_cpu_second / rate_alone_cpu:.3f}", "≥ 0.5"],
+        ]
     load_mid = os.getloadavg()
     small = spec_for(args.scaling_runs, args.duration, args.batch, simulator, "bench-scaling")
-    one, _, _ = timed_campaign(small, 1, root / "one")
-    two, _, _ = timed_campaign(small, 2, root / "two")
+    one, _, cpu_one, share_one = timed_campaign(small, 1, root / "one")
+    two, _, cpu_two, share_two = timed_campaign(small, 2, root / "two")
     load_after = os.getloadavg()
-
-    rows = [
-        ["simulator", simulator, ""],
-        ["runs × simulated duration", f"{result.runs:,} × {args.duration:g} s ({len(cp.plan_tasks(big))} tasks of "
-                                      f"≤ {args.batch} runs)", "≥ 10,000 × 20 s"],
-        ["wall time, LocalCluster of 2 workers", f"{result.wall_time_s:.1f} s", ""],
-        ["runs/s", f"{result.runs / result.wall_time_s:.1f}", ""],
-        ["closed-loop robot-steps/s per core (wall time × 2 cores)", f"{per_core / 1e6:.3f} M", ""],
-        ["closed-loop robot-steps per worker CPU-second", f"{per_cpu_second / 1e6:.3f} M", ""],
-        [f"BatchController.step alone, N = {args.batch}, one core (same run): per wall s / per CPU s",
-         f"{rate_alone / 1e6:.3f} M / {rate_alone_cpu / 1e6:.3f} M", ""],
-        ["ratio campaign / BatchController alone (wall; CPU)",
-         f"{per_core / rate_alone:.3f}; {per_cpu_second / rate_alone_cpu:.3f}", "≥ 0.5"],
-        [f"{small.name}: {one.runs:,} runs on 1 worker", f"{one.wall_time_s:.1f} s", ""],
-        [f"{small.name}: same on 2 workers", f"{two.wall_time_s:.1f} s", ""],
-        ["speed-up 1 → 2 workers", f"{one.wall_time_s / two.wall_time_s:.2f}×", "≤ 2"],
+    rows += [
+        [f"{small.name}: {one.runs:,} runs in {len(cp.plan_tasks(small))} tasks on 1 worker (core share)",
+         f"{one.wall_time_s:.1f} s ({share_one:.2f})", ""],
+        ["same on 2 workers (core share per worker)", f"{two.wall_time_s:.1f} s ({share_two:.2f})", ""],
+        ["speed-up 1 → 2 workers, wall", f"{one.wall_time_s / two.wall_time_s:.2f}×", "≤ 2"],
+        ["worker CPU seconds, 1 worker / 2 workers", f"{cpu_one:.1f} / {cpu_two:.1f}", "equal: no overhead"],
     ]
     print(f"Campaigns, {provenance()}; 1-min load average before {load_before[0]:.1f}, after the big campaign "
           f"{load_mid[0]:.1f}, at the end {load_after[0]:.1f}")
     print(table(["what", "figure", "target"], rows))
     print()
-    print(result.summary)
+    print((one if args.scaling_only else result).summary)
     print(f"output: {root}")
 
 
