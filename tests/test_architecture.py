@@ -17,7 +17,7 @@ FLOORS = {
     "afdsc.sim": 2, "afdsc.planning": 2, "afdsc.robot_io": 2,
     "afdsc.loop": 3, "afdsc.emulator": 3,
     "afdsc.mission": 4, "afdsc.bench": 4, "afdsc.campaign": 4, "afdsc.tuning": 4, "afdsc.montecarlo": 4,
-    "afdsc.campaign_plots": 4,
+    "afdsc.campaign_plots": 4, "afdsc.simloop": 4,
     "afdsc.cli": 5,
 }
 
