@@ -55,6 +55,14 @@ _VERBS: List["tuple[str, str, Callable[[argparse.ArgumentParser], None], Verb]"]
 ]
 
 
+_VERBS += [
+    ("campaign", "run a Monte Carlo campaign (YAML spec) on Dask, one Parquet row per run",
+     _lazy("afdsc.campaign", "add_campaign_arguments"), _lazy("afdsc.campaign", "run_campaign_verb")),
+    ("tune", "search a controller's gains with Optuna against the worst case over scenarios",
+     _lazy("afdsc.tuning", "add_tune_arguments"), _lazy("afdsc.tuning", "run_tune_verb")),
+]
+
+
 def main(argv: Optional[List[str]] = None) -> int:
     parser, runners = _parser()
     args = parser.parse_args(argv)
