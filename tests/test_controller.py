@@ -97,6 +97,20 @@ def test_default_gains_are_the_tuned_ones_kept_in_the_repository():
         np.testing.assert_allclose(d["c3"], expected, rtol=1e-12)
 
 
+def test_fuzzy_as_a_mapping_of_fuzzygain_arguments():
+    """Gains stored as JSON (e.g. by afdsc tune) go straight into Controller(**gains)."""
+    options = {"preset": "paper-bracketed", "e_range": 0.03, "de_range": 0.2, "outputs": [21, 26, 31, 36, 41]}
+    from_mapping = afdsc.Controller(fuzzy=options)
+    from_object = afdsc.Controller(fuzzy=afdsc.FuzzyGain(**options))
+    args = ([0.01, -0.02, 0.03], [0.1, 0.0], [0.0, 0.0, 0.0], [0.1, 0.0, 0.0])
+    np.testing.assert_array_equal(from_mapping.step(*args), from_object.step(*args))
+    np.testing.assert_array_equal(from_mapping.diagnostics["c3"], from_object.diagnostics["c3"])
+    with pytest.raises(ValueError, match="e_range"):
+        afdsc.Controller(fuzzy={"e_range": -1.0})
+    with pytest.raises(TypeError):
+        afdsc.Controller(fuzzy={"universe": 1.0})
+
+
 def test_paper_preset_is_the_printed_law():
     cfg = afdsc.Controller(preset="paper").config
     assert cfg["c1"] == [10.0] * 3 and cfg["lam"] == [10.0] * 3 and cfg["c2"] == [0.5] * 3

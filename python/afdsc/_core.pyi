@@ -1,6 +1,6 @@
 """Type stubs for the compiled core `afdsc._core` (Rust, pyo3)."""
 
-from typing import Dict, Optional, Sequence, Tuple, Union, overload
+from typing import Dict, Mapping, Optional, Sequence, Tuple, Union, overload
 
 import numpy as np
 import numpy.typing as npt
@@ -62,7 +62,7 @@ class FuzzyGain:
     @property
     def preset(self) -> Optional[str]: ...
 
-_Fuzzy = Union[FuzzyGain, Sequence[FuzzyGain], None]
+_Fuzzy = Union[FuzzyGain, Mapping[str, object], Sequence[FuzzyGain], None]
 
 class Controller:
     """AFDSC for one robot (spec section 2); fuzzy=None gives fixed-gain DSC.

@@ -336,11 +336,8 @@ def controller_from_json(kwargs: Mapping[str, Any], **extra):
     """``afdsc.Controller`` from :func:`controller_kwargs`' JSON (``extra``: e.g. ts, torque_limit, robot)."""
     import afdsc  # noqa: PLC0415
 
-    kwargs = dict(kwargs)
-    fuzzy = kwargs.pop("fuzzy", None)
-    kwargs["fuzzy"] = None if fuzzy is None else afdsc.FuzzyGain(**fuzzy)
-    kwargs.update(extra)
-    return afdsc.Controller(**kwargs)
+    # Controller takes the fuzzy gain as a mapping of FuzzyGain's arguments, so the JSON goes straight in
+    return afdsc.Controller(**{**kwargs, **extra})
 
 
 def write_result(path: str, config: TuneConfig, entry: dict) -> None:

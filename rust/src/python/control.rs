@@ -196,7 +196,15 @@ impl<'a, 'py> FromPyObject<'a, 'py> for FuzzyArg {
             let g = gain.get().gain.clone();
             return Ok(Self::Gains([g.clone(), g.clone(), g]));
         }
-        let invalid = || ParameterError::new("fuzzy", "expected a FuzzyGain, 3 FuzzyGains (x, y, theta) or None");
+        // a mapping of FuzzyGain's keyword arguments, so that gains stored as JSON go straight in
+        if let Ok(options) = value.cast::<PyDict>() {
+            let made = value.py().get_type::<FuzzyGain>().call((), Some(&options))?;
+            let g = made.cast::<FuzzyGain>()?.get().gain.clone();
+            return Ok(Self::Gains([g.clone(), g.clone(), g]));
+        }
+        let invalid = || {
+            ParameterError::new("fuzzy", "expected a FuzzyGain, a dict of FuzzyGain's arguments, 3 FuzzyGains (x, y, theta) or None")
+        };
         let seq = value.cast::<PySequence>().map_err(|_| invalid())?;
         if seq.len()? != 3 {
             return Err(invalid().into());
