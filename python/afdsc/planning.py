@@ -246,8 +246,13 @@ def reference_from_curve(tck, limits: MotionLimits, samples_per_metre: float = 4
     dt_segments = 2 * np.diff(s) / np.maximum(v[:-1] + v[1:], 1e-12)
     t_of_s = np.concatenate([[0.0], np.cumsum(dt_segments)])
     duration = float(t_of_s[-1])
-    t = np.arange(0.0, duration + 0.5 * limits.dt, limits.dt)
-    t[-1] = min(t[-1], duration)
+    # Sample every dt and end exactly at the duration: a last sample short of it would be forced to
+    # rest while the time law still moves, a jump in speed of up to 1.5·dt·max_acceleration.
+    t = np.arange(0.0, duration, limits.dt) if duration > 0 else np.zeros(1)
+    if duration - t[-1] > 1e-9 * limits.dt:
+        t = np.append(t, duration)
+    else:
+        t[-1] = duration
     # Within each arc-length step the acceleration is constant, so s(t) is a parabola there; linear
     # interpolation would make the robot creep off at constant speed from rest.
     segment = np.clip(np.searchsorted(t_of_s, t, side="right") - 1, 0, len(s) - 2)

@@ -11,12 +11,13 @@
 //! (Manhattan when 4-connected) is an admissible and consistent heuristic, so the first time the goal
 //! leaves the open list its cost is optimal.
 //!
-//! Ties in the open list are broken by the smaller heuristic (deeper node first), then by the smaller
-//! cell index, so a search is deterministic.
+//! Ties in the open list (equal f-costs) go to the node pushed last, the deeper one (larger g), and
+//! the search depends only on its input, so it is deterministic.
 //!
 //! The search state lives in flat arrays indexed by cell (g-cost, parent, a closed bitset) that are
 //! allocated zeroed, so the operating system maps only the pages a search touches; the open list is a
-//! binary heap of 16-byte entries with lazy deletion.
+//! radix heap on the f-cost's bits with lazy deletion (a push is O(1), since A* with a consistent
+//! heuristic pops f-costs in non-decreasing order).
 //!
 //! ```
 //! use afdsc::astar::{plan, Grid, PlanOptions};
@@ -37,8 +38,7 @@
 //! assert!((path.cost - (2.0 + 2.0 * std::f64::consts::SQRT_2)).abs() < 1e-12);
 //! ```
 
-use std::cmp::Reverse;
-use std::collections::{BinaryHeap, VecDeque};
+use std::collections::VecDeque;
 use std::f64::consts::SQRT_2;
 
 pub use crate::error::PlanError;
@@ -413,26 +413,76 @@ impl BitSet {
     }
 }
 
-/// Open-list entry: f, h and the cell index packed in one u128 (f in the top 64 bits, then h as f32,
-/// then the index), so one integer comparison orders by (f, h, index); wrapped in `Reverse` for a
-/// min-heap. f ≥ 0, so the bits of an f64 order as the number; h is only a tie-breaker, so f32
-/// precision is enough for it.
-type Entry = Reverse<u128>;
-
-#[inline(always)]
-fn entry(f: f64, h: f64, index: usize) -> Entry {
-    Reverse((f.to_bits() as u128) << 64 | ((h as f32).to_bits() as u128) << 32 | index as u128)
+/// The open list: a radix heap (Ahuja, Mehlhorn, Orlin & Tarjan 1990) on `u64` keys, the bits of a
+/// non-negative f64 f-cost, which order as the numbers do.
+///
+/// A radix heap needs every key pushed to be at least the last key popped. A* with a consistent
+/// heuristic pops f-costs in non-decreasing order, so that holds up to rounding; a key an ulp below
+/// the last one is raised to it (the order then differs from the exact one only between f-costs
+/// equal to the last bits). Bucket `b` holds the keys whose highest bit differing from the last key
+/// popped is bit `b − 1` (bucket 0: keys equal to it). A push is O(1); a pop takes bucket 0's newest
+/// entry, and when bucket 0 is empty the lowest non-empty bucket is redistributed around its minimum,
+/// each entry moving to a lower bucket, so each entry moves at most 64 times (in practice 2–3).
+///
+/// Ties between equal keys go last-in first-out: the node pushed most recently, which on a grid is
+/// the deeper one (larger g, smaller h), is expanded first. Everything depends only on the sequence
+/// of pushes, so a search is deterministic.
+pub(crate) struct RadixHeap {
+    last: u64,
+    buckets: [Vec<(u64, u32)>; 65],
+    /// Bit `b` set when bucket `b` may be non-empty (exact for buckets ≥ 1).
+    occupied: u128,
 }
 
-#[inline(always)]
-fn entry_index(entry: &Entry) -> usize {
-    (entry.0 & 0xffff_ffff) as usize
-}
+impl RadixHeap {
+    pub(crate) fn new() -> Self {
+        Self { last: 0, buckets: std::array::from_fn(|_| Vec::new()), occupied: 0 }
+    }
 
-#[cfg(test)]
-#[inline(always)]
-fn entry_f(entry: &Entry) -> f64 {
-    f64::from_bits((entry.0 >> 64) as u64)
+    #[inline(always)]
+    fn bucket_of(last: u64, key: u64) -> usize {
+        (64 - (key ^ last).leading_zeros()) as usize
+    }
+
+    /// Adds `index` with priority `key`, raised to the last key popped if below it.
+    #[inline(always)]
+    pub(crate) fn push(&mut self, key: u64, index: u32) {
+        let key = key.max(self.last);
+        let bucket = Self::bucket_of(self.last, key);
+        self.buckets[bucket].push((key, index));
+        self.occupied |= 1 << bucket;
+    }
+
+    /// The entry with the smallest key (the newest among equal ones), or `None` when empty.
+    #[inline(always)]
+    pub(crate) fn pop(&mut self) -> Option<(u64, u32)> {
+        if self.buckets[0].is_empty() && !self.refill() {
+            return None;
+        }
+        self.buckets[0].pop()
+    }
+
+    /// Moves the lowest non-empty bucket's entries down around its minimum; false when all are empty.
+    #[inline(never)]
+    fn refill(&mut self) -> bool {
+        let rest = self.occupied & !1;
+        if rest == 0 {
+            return false;
+        }
+        let bucket = rest.trailing_zeros() as usize;
+        let mut entries = std::mem::take(&mut self.buckets[bucket]);
+        self.occupied &= !(1 << bucket);
+        let last = entries.iter().map(|&(key, _)| key).min().expect("occupied buckets are not empty");
+        self.last = last;
+        for &(key, index) in &entries {
+            let to = Self::bucket_of(last, key);
+            self.buckets[to].push((key, index));
+            self.occupied |= 1 << to;
+        }
+        entries.clear();
+        self.buckets[bucket] = entries;
+        true
+    }
 }
 
 struct Search {
@@ -441,7 +491,7 @@ struct Search {
     /// One 16-byte slot per cell, so a relaxation touches one cache line: `[g-cost bits, (closed << 32)
     /// | (1 + predecessor index)]`; all zero = never reached (the start is its own predecessor).
     nodes: Vec<[u64; 2]>,
-    open: BinaryHeap<Entry>,
+    open: RadixHeap,
     expansions: usize,
     goal: (usize, f64),
     diagonal: bool,
@@ -454,7 +504,7 @@ impl Search {
             rows,
             cols,
             nodes: vec![[0; 2]; len],
-            open: BinaryHeap::new(),
+            open: RadixHeap::new(),
             expansions: 0,
             goal: (0, 0.0),
             diagonal: options.diagonal,
@@ -508,14 +558,14 @@ impl Search {
     fn start(&mut self, start: usize, goal_row: usize, goal_col: usize) {
         self.nodes[start] = [0.0f64.to_bits(), start as u64 + 1];
         let h = self.heuristic(start / self.cols, start % self.cols, goal_row, goal_col);
-        self.open.push(entry(h, h, start));
+        self.open.push(h.to_bits(), start as u32);
     }
 
     /// Pops the next node to expand, skipping stale entries; `Err` when the expansion budget is spent.
     #[inline(always)]
     fn pop(&mut self, options: &PlanOptions) -> Result<Option<usize>, PlanError> {
-        while let Some(top) = self.open.pop() {
-            let index = entry_index(&top);
+        while let Some((_, index)) = self.open.pop() {
+            let index = index as usize;
             if self.nodes[index][1] >> 32 != 0 {
                 continue;
             }
@@ -552,7 +602,7 @@ impl Search {
         if slot[1] == 0 || g < f64::from_bits(slot[0]) {
             self.nodes[to] = [g.to_bits(), from as u64 + 1];
             let h = self.heuristic(to_row, to_col, goal_row, goal_col);
-            self.open.push(entry(g + h, h, to));
+            self.open.push((g + h).to_bits(), to as u32);
         }
     }
 
@@ -741,6 +791,8 @@ pub fn octile(dr: usize, dc: usize, diagonal: bool) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use std::cmp::Reverse;
+    use std::collections::BinaryHeap;
 
     /// Grid from rows of text: '#' blocked, anything else free.
     fn parse(rows: &[&str]) -> (Vec<bool>, usize, usize) {
@@ -852,21 +904,96 @@ mod tests {
         let mut dist = vec![f64::INFINITY; rows * cols];
         let mut heap = BinaryHeap::new();
         dist[start] = 0.0;
-        heap.push(entry(0.0, 0.0, start));
-        while let Some(top) = heap.pop() {
-            let index = entry_index(&top);
-            let d = entry_f(&top);
+        heap.push(Reverse((0.0f64.to_bits(), start)));
+        while let Some(Reverse((bits, index))) = heap.pop() {
+            let d = f64::from_bits(bits);
             if d > dist[index] {
                 continue;
             }
             for_each_neighbour(&model, rows, cols, index, index / cols, index % cols, options, |next, _, _, length| {
                 if d + length < dist[next] {
                     dist[next] = d + length;
-                    heap.push(entry(d + length, 0.0, next));
+                    heap.push(Reverse(((d + length).to_bits(), next)));
                 }
             });
         }
         dist
+    }
+
+    #[test]
+    fn radix_heap_pops_like_a_binary_heap_on_monotone_keys() {
+        // random interleavings of pushes (keys ≥ the last popped, some equal to it, some far above)
+        // and pops, against std's BinaryHeap: the same keys come out in the same order
+        let mut state = 7u64;
+        let mut next = move || {
+            state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            state >> 11
+        };
+        for round in 0..200 {
+            let mut heap = RadixHeap::new();
+            let mut reference = BinaryHeap::new();
+            let mut last = 0u64;
+            for step in 0..(50 + round * 10) {
+                if next() % 3 != 0 || reference.is_empty() {
+                    let key = match next() % 4 {
+                        0 => last,
+                        1 => last + next() % 8,
+                        2 => last + next() % (1 << 20),
+                        _ => (last as f64 + (next() % 1000) as f64 * 0.7).to_bits().max(last),
+                    };
+                    heap.push(key, step as u32);
+                    reference.push(Reverse(key));
+                } else {
+                    let (key, _) = heap.pop().unwrap();
+                    assert_eq!(Reverse(key), reference.pop().unwrap());
+                    assert!(key >= last);
+                    last = key;
+                }
+            }
+            while let Some(Reverse(key)) = reference.pop() {
+                assert_eq!(heap.pop().unwrap().0, key);
+            }
+            assert!(heap.pop().is_none());
+        }
+    }
+
+    #[test]
+    fn radix_heap_breaks_ties_last_in_first_out_and_clamps() {
+        let mut heap = RadixHeap::new();
+        heap.push(5, 0);
+        heap.push(9, 1);
+        heap.push(5, 2);
+        assert_eq!(heap.pop(), Some((5, 2)));
+        heap.push(5, 3);
+        heap.push(3, 4); // below the last key popped (5): raised to it, as rounding noise
+        assert_eq!(heap.pop(), Some((5, 4)));
+        assert_eq!(heap.pop(), Some((5, 3)));
+        assert_eq!(heap.pop(), Some((5, 0)));
+        assert_eq!(heap.pop(), Some((9, 1)));
+        assert_eq!(heap.pop(), None);
+    }
+
+    #[test]
+    fn searches_are_deterministic() {
+        // the same input gives the same path, cost and expansions, including among many equal-cost
+        // paths (an open grid, 4- and 8-connected, and a costmap)
+        let mut cells = random_grid(60, 80, 0.15, 3);
+        cells[0] = false;
+        cells[60 * 80 - 1] = false;
+        let grid = Grid::occupancy(&cells, 60, 80).unwrap();
+        let costs: Vec<u8> = random_grid(60, 80, 0.5, 4).iter().map(|&b| if b { 120 } else { 0 }).collect();
+        let costmap = Grid::costmap(&costs, 60, 80).unwrap();
+        let open = vec![false; 60 * 80];
+        let open = Grid::occupancy(&open, 60, 80).unwrap();
+        for grid in [grid, costmap, open] {
+            for diagonal in [false, true] {
+                let options = PlanOptions { diagonal, ..PlanOptions::default() };
+                let first = plan(&grid, (0, 0), (59, 79), &options).unwrap();
+                for _ in 0..3 {
+                    assert_eq!(plan(&grid, (0, 0), (59, 79), &options).unwrap(), first);
+                }
+            }
+        }
     }
 
     #[test]
