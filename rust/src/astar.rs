@@ -338,7 +338,7 @@ fn reachable_from<M: CellModel>(model: &M, rows: usize, cols: usize, start: usiz
     let mut neighbours = Vec::with_capacity(8);
     while let Some(index) = queue.pop_front() {
         neighbours.clear();
-        for_each_neighbour(model, rows, cols, index, index / cols, index % cols, options, |next, _, _, _| neighbours.push(next));
+        for_each_neighbour(model, rows, cols, index, index / cols, index % cols, options, |next, _, _, _, _| neighbours.push(next));
         for &next in &neighbours {
             if !seen.get(next) {
                 seen.set(next);
@@ -349,8 +349,8 @@ fn reachable_from<M: CellModel>(model: &M, rows: usize, cols: usize, start: usiz
     seen
 }
 
-/// Calls `visit(neighbour, row, col, step_length)` for every legal move out of cell `index` at
-/// (`row`, `col`).
+/// Calls `visit(neighbour, row, col, step_length, direction)` for every legal move out of cell
+/// `index` at (`row`, `col`); `direction` numbers the move as in [`direction_delta`].
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
 fn for_each_neighbour<M: CellModel>(
@@ -361,40 +361,67 @@ fn for_each_neighbour<M: CellModel>(
     row: usize,
     col: usize,
     options: &PlanOptions,
-    mut visit: impl FnMut(usize, usize, usize, f64),
+    mut visit: impl FnMut(usize, usize, usize, f64, u64),
 ) {
     let up = row > 0 && model.passable(index - cols);
     let down = row + 1 < rows && model.passable(index + cols);
     let left = col > 0 && model.passable(index - 1);
     let right = col + 1 < cols && model.passable(index + 1);
     if up {
-        visit(index - cols, row.wrapping_sub(1), col, 1.0);
+        visit(index - cols, row.wrapping_sub(1), col, 1.0, 0);
     }
     if left {
-        visit(index - 1, row, col.wrapping_sub(1), 1.0);
+        visit(index - 1, row, col.wrapping_sub(1), 1.0, 1);
     }
     if right {
-        visit(index + 1, row, col + 1, 1.0);
+        visit(index + 1, row, col + 1, 1.0, 2);
     }
     if down {
-        visit(index + cols, row + 1, col, 1.0);
+        visit(index + cols, row + 1, col, 1.0, 3);
     }
     if !options.diagonal {
         return;
     }
     let cut = options.corner_cutting;
     let diagonals = [
-        (row > 0 && col > 0, up, left, index.wrapping_sub(cols + 1), row.wrapping_sub(1), col.wrapping_sub(1)),
-        (row > 0 && col + 1 < cols, up, right, index.wrapping_sub(cols).wrapping_add(1), row.wrapping_sub(1), col + 1),
-        (row + 1 < rows && col > 0, down, left, index + cols - 1, row + 1, col.wrapping_sub(1)),
-        (row + 1 < rows && col + 1 < cols, down, right, index + cols + 1, row + 1, col + 1),
+        (row > 0 && col > 0, up, left, index.wrapping_sub(cols + 1), row.wrapping_sub(1), col.wrapping_sub(1), 4),
+        (row > 0 && col + 1 < cols, up, right, index.wrapping_sub(cols).wrapping_add(1), row.wrapping_sub(1), col + 1, 5),
+        (row + 1 < rows && col > 0, down, left, index + cols - 1, row + 1, col.wrapping_sub(1), 6),
+        (row + 1 < rows && col + 1 < cols, down, right, index + cols + 1, row + 1, col + 1, 7),
     ];
-    for (inside, side_a, side_b, next, next_row, next_col) in diagonals {
+    for (inside, side_a, side_b, next, next_row, next_col, direction) in diagonals {
         if inside && (cut || (side_a && side_b)) && model.passable(next) {
-            visit(next, next_row, next_col, SQRT_2);
+            visit(next, next_row, next_col, SQRT_2, direction);
         }
     }
 }
+
+/// The index step of move `direction` (0 up, 1 left, 2 right, 3 down, 4 up-left, 5 up-right,
+/// 6 down-left, 7 down-right) on a grid of `cols` columns, and its length.
+#[inline(always)]
+fn direction_delta(direction: u64, cols: usize) -> (isize, f64) {
+    let cols = cols as isize;
+    match direction {
+        0 => (-cols, 1.0),
+        1 => (-1, 1.0),
+        2 => (1, 1.0),
+        3 => (cols, 1.0),
+        4 => (-cols - 1, SQRT_2),
+        5 => (-cols + 1, SQRT_2),
+        6 => (cols - 1, SQRT_2),
+        _ => (cols + 1, SQRT_2),
+    }
+}
+
+/// A* keeps one 8-byte slot per cell: the g-cost's f64 bits with the 5 lowest mantissa bits replaced
+/// by [`REACHED`], [`CLOSED`] and the direction of the move that reached the cell (3 bits), so the
+/// state of a search is half the size of a (g, parent index) pair and a relaxation touches one word.
+/// Dropping the 5 bits rounds each stored g down by < 2⁻⁴⁷ relative, which can only matter between
+/// paths whose costs agree to ~14 digits; the cost reported is summed again along the path, exactly as
+/// an untruncated search would have accumulated it.
+const REACHED: u64 = 1 << 4;
+const CLOSED: u64 = 1 << 3;
+const FLAGS: u64 = 0b11111;
 
 /// A fixed-size set of cell indices, one bit each, allocated zeroed.
 struct BitSet(Vec<u64>);
@@ -488,9 +515,11 @@ impl RadixHeap {
 struct Search {
     rows: usize,
     cols: usize,
-    /// One 16-byte slot per cell, so a relaxation touches one cache line: `[g-cost bits, (closed << 32)
+    /// JPS: one 16-byte slot per cell, so a relaxation touches one cache line: `[g-cost bits, (closed << 32)
     /// | (1 + predecessor index)]`; all zero = never reached (the start is its own predecessor).
     nodes: Vec<[u64; 2]>,
+    /// A*'s state instead of `nodes`: see [`REACHED`].
+    slots: Vec<u64>,
     open: RadixHeap,
     expansions: usize,
     goal: (usize, f64),
@@ -503,7 +532,8 @@ impl Search {
         Self {
             rows,
             cols,
-            nodes: vec![[0; 2]; len],
+            nodes: if options.algorithm == Algorithm::Jps { vec![[0; 2]; len] } else { Vec::new() },
+            slots: if options.algorithm == Algorithm::AStar { vec![0; len] } else { Vec::new() },
             open: RadixHeap::new(),
             expansions: 0,
             goal: (0, 0.0),
@@ -530,6 +560,11 @@ impl Search {
                 expansions: self.expansions,
             });
         }
+        if options.algorithm == Algorithm::AStar {
+            let (cells, cost) = self.astar_path(model, start, goal);
+            self.goal = (goal, cost);
+            return Ok(cells);
+        }
         self.goal = (goal, self.g(goal));
         let mut corners = vec![goal];
         let mut index = goal;
@@ -538,10 +573,7 @@ impl Search {
             corners.push(index);
         }
         corners.reverse();
-        Ok(match options.algorithm {
-            Algorithm::AStar => corners,
-            Algorithm::Jps => self.fill_segments(&corners),
-        })
+        Ok(self.fill_segments(&corners))
     }
 
     fn finish(&self, indices: Vec<usize>, earlier_expansions: usize) -> Path {
@@ -607,21 +639,60 @@ impl Search {
     }
 
     fn astar<M: CellModel>(&mut self, model: &M, start: usize, goal: usize, options: &PlanOptions) -> Result<bool, PlanError> {
-        let (goal_row, goal_col) = (goal / self.cols, goal % self.cols);
-        let (rows, cols) = (self.rows, self.cols);
-        self.start(start, goal_row, goal_col);
-        while let Some(index) = self.pop(options)? {
+        let (rows, cols, diagonal) = (self.rows, self.cols, self.diagonal);
+        let (goal_row, goal_col) = (goal / cols, goal % cols);
+        let slots = &mut self.slots;
+        let open = &mut self.open;
+        slots[start] = REACHED; // g = 0
+        open.push(octile((start / cols).abs_diff(goal_row), (start % cols).abs_diff(goal_col), diagonal).to_bits(), start as u32);
+        while let Some((_, index)) = open.pop() {
+            let index = index as usize;
+            let slot = slots[index];
+            if slot & CLOSED != 0 {
+                continue; // a stale entry: the cell was reached again more cheaply and expanded
+            }
+            if let Some(limit) = options.max_expansions {
+                if self.expansions >= limit {
+                    return Err(PlanError::ExpansionLimit { limit });
+                }
+            }
+            slots[index] = slot | CLOSED;
             if index == goal {
                 return Ok(true);
             }
             self.expansions += 1;
-            let g = self.g(index);
-            for_each_neighbour(model, rows, cols, index, index / cols, index % cols, options, |next, row, col, length| {
-                let step = length * model.factor(next);
-                self.relax(index, g, next, row, col, step, goal_row, goal_col);
+            let g = f64::from_bits(slot & !FLAGS);
+            for_each_neighbour(model, rows, cols, index, index / cols, index % cols, options, |next, row, col, length, direction| {
+                let old = slots[next];
+                if old & CLOSED != 0 {
+                    return;
+                }
+                let bits = (g + length * model.factor(next)).to_bits() & !FLAGS;
+                if old == 0 || bits < old & !FLAGS {
+                    slots[next] = bits | REACHED | direction;
+                    let h = octile(row.abs_diff(goal_row), col.abs_diff(goal_col), diagonal);
+                    open.push((f64::from_bits(bits) + h).to_bits(), next as u32);
+                }
             });
         }
         Ok(false)
+    }
+
+    /// A*'s path from `start` to `goal` by the stored directions, and its cost summed from the start.
+    fn astar_path<M: CellModel>(&self, model: &M, start: usize, goal: usize) -> (Vec<usize>, f64) {
+        let mut cells = vec![goal];
+        let mut steps = Vec::new();
+        let mut index = goal;
+        while index != start {
+            let (delta, length) = direction_delta(self.slots[index] & 0b111, self.cols);
+            steps.push(length * model.factor(index));
+            index = index.wrapping_add_signed(-delta);
+            cells.push(index);
+        }
+        cells.reverse();
+        // the same additions, in the same order, as the g-costs of an untruncated search
+        let cost = steps.iter().rev().fold(0.0, |g, step| g + step);
+        (cells, cost)
     }
 
     // ---- Jump Point Search, no corner cutting (the rules of PathFinding.js's
@@ -910,7 +981,7 @@ mod tests {
             if d > dist[index] {
                 continue;
             }
-            for_each_neighbour(&model, rows, cols, index, index / cols, index % cols, options, |next, _, _, length| {
+            for_each_neighbour(&model, rows, cols, index, index / cols, index % cols, options, |next, _, _, length, _| {
                 if d + length < dist[next] {
                     dist[next] = d + length;
                     heap.push(Reverse(((d + length).to_bits(), next)));
