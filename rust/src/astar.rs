@@ -17,7 +17,9 @@
 //! The search state lives in flat arrays indexed by cell (g-cost, parent, a closed bitset) that are
 //! allocated zeroed, so the operating system maps only the pages a search touches; the open list is a
 //! radix heap on the f-cost's bits with lazy deletion (a push is O(1), since A* with a consistent
-//! heuristic pops f-costs in non-decreasing order).
+//! heuristic pops f-costs in non-decreasing order). A* keeps 8 bytes per cell (g with the flags and
+//! the move that reached the cell in its lowest bits); on a 4-connected boolean grid, where g and f
+//! are integers and f takes two values at a time, 4 bytes per cell and a two-stack bucket queue.
 //!
 //! ```
 //! use afdsc::astar::{plan, Grid, PlanOptions};
@@ -225,11 +227,14 @@ trait CellModel {
     /// Multiplier of the step length for entering the cell (≥ 1); only called on passable cells.
     fn factor(&self, index: usize) -> f64;
     fn describe(&self, index: usize) -> String;
+    /// Every passable cell costs its step length (factor 1).
+    const UNIFORM: bool;
 }
 
 struct Occupancy<'a>(&'a [bool]);
 
 impl CellModel for Occupancy<'_> {
+    const UNIFORM: bool = true;
     #[inline(always)]
     fn passable(&self, index: usize) -> bool {
         !self.0[index]
@@ -263,6 +268,7 @@ impl<'a> CostModel<'a> {
 }
 
 impl CellModel for CostModel<'_> {
+    const UNIFORM: bool = false;
     #[inline(always)]
     fn passable(&self, index: usize) -> bool {
         self.factors[self.cells[index] as usize] < f64::INFINITY
@@ -295,7 +301,7 @@ fn plan_with<M: CellModel>(model: &M, grid: &Grid<'_>, start: (usize, usize), go
     if !model.passable(start_index) {
         return Err(PlanError::Blocked { which: "start", row: start.0, col: start.1, value: model.describe(start_index) });
     }
-    let mut search = Search::new(rows, cols, options);
+    let mut search = Search::new(rows, cols, options, M::UNIFORM);
     let mut expansions = 0;
     if model.passable(goal_index) {
         match search.run(model, start_index, goal_index, options) {
@@ -325,7 +331,7 @@ fn plan_with<M: CellModel>(model: &M, grid: &Grid<'_>, start: (usize, usize), go
     let Some((_, target)) = best else {
         return Err(PlanError::NoPath { start, goal, expansions });
     };
-    let mut search = Search::new(rows, cols, options);
+    let mut search = Search::new(rows, cols, options, M::UNIFORM);
     let path = search.run(model, start_index, target, options)?;
     Ok(search.finish(path, expansions))
 }
@@ -420,6 +426,11 @@ fn direction_delta(direction: u64, cols: usize) -> (isize, f64) {
 /// paths whose costs agree to ~14 digits; the cost reported is summed again along the path, exactly as
 /// an untruncated search would have accumulated it.
 const REACHED: u64 = 1 << 4;
+/// A* on a 4-connected uniform grid keeps one `u32` per cell: g (an integer below 2^28, so for grids
+/// of fewer than 2^28 cells) in the top 28 bits, then [`REACHED4`], [`CLOSED4`] and the move (2 bits).
+const GRID4_BITS: u32 = 28;
+const REACHED4: u32 = 1 << 3;
+const CLOSED4: u32 = 1 << 2;
 const CLOSED: u64 = 1 << 3;
 const FLAGS: u64 = 0b11111;
 
@@ -520,6 +531,8 @@ struct Search {
     nodes: Vec<[u64; 2]>,
     /// A*'s state instead of `nodes`: see [`REACHED`].
     slots: Vec<u64>,
+    /// A* on a 4-connected uniform grid instead: see [`GRID4_BITS`].
+    slots4: Vec<u32>,
     open: RadixHeap,
     expansions: usize,
     goal: (usize, f64),
@@ -527,13 +540,15 @@ struct Search {
 }
 
 impl Search {
-    fn new(rows: usize, cols: usize, options: &PlanOptions) -> Self {
+    fn new(rows: usize, cols: usize, options: &PlanOptions, uniform: bool) -> Self {
         let len = rows * cols;
+        let grid4 = options.algorithm == Algorithm::AStar && uniform && !options.diagonal && len < 1 << GRID4_BITS;
         Self {
             rows,
             cols,
             nodes: if options.algorithm == Algorithm::Jps { vec![[0; 2]; len] } else { Vec::new() },
-            slots: if options.algorithm == Algorithm::AStar { vec![0; len] } else { Vec::new() },
+            slots: if options.algorithm == Algorithm::AStar && !grid4 { vec![0; len] } else { Vec::new() },
+            slots4: if grid4 { vec![0; len] } else { Vec::new() },
             open: RadixHeap::new(),
             expansions: 0,
             goal: (0, 0.0),
@@ -549,6 +564,7 @@ impl Search {
     /// Runs the search; on success returns the cells (as indices) from start to goal.
     fn run<M: CellModel>(&mut self, model: &M, start: usize, goal: usize, options: &PlanOptions) -> Result<Vec<usize>, PlanError> {
         let found = match options.algorithm {
+            Algorithm::AStar if !self.slots4.is_empty() => self.astar_grid4(model, start, goal, options),
             Algorithm::AStar => self.astar(model, start, goal, options),
             Algorithm::Jps => self.jps(model, start, goal, options),
         }?;
@@ -560,8 +576,13 @@ impl Search {
                 expansions: self.expansions,
             });
         }
+        if !self.slots4.is_empty() {
+            let (cells, cost) = self.astar_path(model, start, goal, |index| self.slots4[index] as u64 & 0b11);
+            self.goal = (goal, cost);
+            return Ok(cells);
+        }
         if options.algorithm == Algorithm::AStar {
-            let (cells, cost) = self.astar_path(model, start, goal);
+            let (cells, cost) = self.astar_path(model, start, goal, |index| self.slots[index] & 0b111);
             self.goal = (goal, cost);
             return Ok(cells);
         }
@@ -678,13 +699,65 @@ impl Search {
         Ok(false)
     }
 
+    /// A* on a 4-connected uniform-cost grid: g and f are integers and, with the Manhattan heuristic,
+    /// every push has f equal to the current minimum or 2 more, so the open list is two stacks of
+    /// cell indices (a bucket queue) and a cell's state is one `u32`: see [`GRID4_BITS`]. Ties go
+    /// last-in first-out, as in the radix heap.
+    fn astar_grid4<M: CellModel>(&mut self, model: &M, start: usize, goal: usize, options: &PlanOptions) -> Result<bool, PlanError> {
+        let (rows, cols) = (self.rows, self.cols);
+        let (goal_row, goal_col) = (goal / cols, goal % cols);
+        let slots = &mut self.slots4;
+        slots[start] = REACHED4; // g = 0
+        let mut current: Vec<u32> = vec![start as u32];
+        let mut later: Vec<u32> = Vec::new();
+        let mut f = ((start / cols).abs_diff(goal_row) + (start % cols).abs_diff(goal_col)) as u32;
+        loop {
+            let Some(index) = current.pop() else {
+                if later.is_empty() {
+                    return Ok(false);
+                }
+                std::mem::swap(&mut current, &mut later);
+                f += 2;
+                continue;
+            };
+            let index = index as usize;
+            let slot = slots[index];
+            if slot & CLOSED4 != 0 {
+                continue;
+            }
+            if let Some(limit) = options.max_expansions {
+                if self.expansions >= limit {
+                    return Err(PlanError::ExpansionLimit { limit });
+                }
+            }
+            slots[index] = slot | CLOSED4;
+            if index == goal {
+                return Ok(true);
+            }
+            self.expansions += 1;
+            let g = (slot >> 4) + 1;
+            for_each_neighbour(model, rows, cols, index, index / cols, index % cols, options, |next, row, col, _, direction| {
+                let old = slots[next];
+                if old & CLOSED4 == 0 && (old == 0 || g < old >> 4) {
+                    slots[next] = g << 4 | REACHED4 | direction as u32;
+                    let h = (row.abs_diff(goal_row) + col.abs_diff(goal_col)) as u32;
+                    if g + h == f {
+                        current.push(next as u32);
+                    } else {
+                        later.push(next as u32);
+                    }
+                }
+            });
+        }
+    }
+
     /// A*'s path from `start` to `goal` by the stored directions, and its cost summed from the start.
-    fn astar_path<M: CellModel>(&self, model: &M, start: usize, goal: usize) -> (Vec<usize>, f64) {
+    fn astar_path<M: CellModel>(&self, model: &M, start: usize, goal: usize, direction: impl Fn(usize) -> u64) -> (Vec<usize>, f64) {
         let mut cells = vec![goal];
         let mut steps = Vec::new();
         let mut index = goal;
         while index != start {
-            let (delta, length) = direction_delta(self.slots[index] & 0b111, self.cols);
+            let (delta, length) = direction_delta(direction(index), self.cols);
             steps.push(length * model.factor(index));
             index = index.wrapping_add_signed(-delta);
             cells.push(index);
@@ -1042,6 +1115,39 @@ mod tests {
         assert_eq!(heap.pop(), Some((5, 0)));
         assert_eq!(heap.pop(), Some((9, 1)));
         assert_eq!(heap.pop(), None);
+    }
+
+    #[test]
+    fn four_connected_bucket_queue_matches_the_radix_heap_search() {
+        // a boolean 4-connected grid takes the u32-state, two-stack search; the same grid as a costmap
+        // of 0 and LETHAL takes the general one: same costs, same reachability, same expansion limit
+        for seed in 0..6 {
+            let (rows, cols) = (30 + 7 * seed, 50 - 3 * seed);
+            let cells = random_grid(rows, cols, 0.1 + 0.05 * seed as f64, 100 + seed as u64);
+            let costs: Vec<u8> = cells.iter().map(|&b| if b { LETHAL } else { 0 }).collect();
+            let grid = Grid::occupancy(&cells, rows, cols).unwrap();
+            let costmap = Grid::costmap(&costs, rows, cols).unwrap();
+            let free: Vec<usize> = (0..rows * cols).filter(|&i| !cells[i]).collect();
+            let four = PlanOptions { diagonal: false, ..PlanOptions::default() };
+            for (k, &a) in free.iter().enumerate().step_by(11) {
+                let b = free[(k * 31 + 17) % free.len()];
+                let (a, b) = ((a / cols, a % cols), (b / cols, b % cols));
+                match (plan(&grid, a, b, &four), plan(&costmap, a, b, &four)) {
+                    (Ok(p), Ok(q)) => {
+                        assert_eq!(p.cost, q.cost, "{a:?}->{b:?}");
+                        check_path(&p, &cells, cols, a);
+                        assert_eq!(p.cells.len() as f64, p.cost + 1.0);
+                    }
+                    (Err(PlanError::NoPath { .. }), Err(PlanError::NoPath { .. })) => {}
+                    other => panic!("{a:?}->{b:?}: {other:?}"),
+                }
+            }
+            let limited = PlanOptions { max_expansions: Some(3), ..four.clone() };
+            let far = (free[0] / cols, free[0] % cols);
+            let last = *free.last().unwrap();
+            let result = plan(&grid, far, (last / cols, last % cols), &limited);
+            assert!(matches!(result, Err(PlanError::ExpansionLimit { limit: 3 }) | Err(PlanError::NoPath { .. })), "{result:?}");
+        }
     }
 
     #[test]
