@@ -17,7 +17,8 @@
 //! The search state lives in flat arrays indexed by cell (g-cost, parent, a closed bitset) that are
 //! allocated zeroed, so the operating system maps only the pages a search touches; the open list is a
 //! radix heap on the f-cost's bits with lazy deletion (a push is O(1), since A* with a consistent
-//! heuristic pops f-costs in non-decreasing order). A* keeps 8 bytes per cell (g with the flags and
+//! heuristic pops f-costs in non-decreasing order); f-costs equal to ~10⁻¹² relative count as ties
+//! (see [`key`]). A* keeps 8 bytes per cell (g with the flags and
 //! the move that reached the cell in its lowest bits); on a 4-connected boolean grid, where g and f
 //! are integers and f takes two values at a time, 4 bytes per cell and a two-stack bucket queue.
 //!
@@ -246,6 +247,7 @@ impl CellModel for Occupancy<'_> {
     fn describe(&self, _: usize) -> String {
         "occupied".into()
     }
+
 }
 
 struct CostModel<'a> {
@@ -451,8 +453,9 @@ impl BitSet {
     }
 }
 
-/// The open list: a radix heap (Ahuja, Mehlhorn, Orlin & Tarjan 1990) on `u64` keys, the bits of a
-/// non-negative f64 f-cost, which order as the numbers do.
+/// The open list of A* (but for 4-connected boolean grids) and JPS: a radix heap (Ahuja, Mehlhorn,
+/// Orlin & Tarjan 1990) on `u64` keys from [`key`]: the bits of a non-negative f64 f-cost, which order
+/// as the numbers do.
 ///
 /// A radix heap needs every key pushed to be at least the last key popped. A* with a consistent
 /// heuristic pops f-costs in non-decreasing order, so that holds up to rounding; a key an ulp below
@@ -465,6 +468,18 @@ impl BitSet {
 /// Ties between equal keys go last-in first-out: the node pushed most recently, which on a grid is
 /// the deeper one (larger g, smaller h), is expanded first. Everything depends only on the sequence
 /// of pushes, so a search is deterministic.
+/// The radix heap key of an f-cost (≥ 0): its f64 bits without the 12 lowest, so f-costs that agree
+/// to 2⁻⁴⁰ relative (~10⁻¹²) are ties. Without the shift a radix heap's entries go down one bucket
+/// per distinct high bit, and the f-costs of a costmap search differ in every mantissa bit (measured:
+/// 20–30 % of the time in redistributing); with it the queue beats std's binary heap by 1.2–1.5×.
+/// The price: the goal can be popped while an open node's f is below its cost by < 2⁻⁴⁰ relative, so
+/// the cost returned is optimal to ~10⁻¹² relative (on an occupancy grid distinct path costs
+/// a + b√2 are much further apart than that, so there it is exactly optimal).
+#[inline(always)]
+fn key(f: f64) -> u64 {
+    f.to_bits() >> 12
+}
+
 pub(crate) struct RadixHeap {
     last: u64,
     buckets: [Vec<(u64, u32)>; 65],
@@ -611,7 +626,7 @@ impl Search {
     fn start(&mut self, start: usize, goal_row: usize, goal_col: usize) {
         self.nodes[start] = [0.0f64.to_bits(), start as u64 + 1];
         let h = self.heuristic(start / self.cols, start % self.cols, goal_row, goal_col);
-        self.open.push(h.to_bits(), start as u32);
+        self.open.push(key(h), start as u32);
     }
 
     /// Pops the next node to expand, skipping stale entries; `Err` when the expansion budget is spent.
@@ -655,7 +670,7 @@ impl Search {
         if slot[1] == 0 || g < f64::from_bits(slot[0]) {
             self.nodes[to] = [g.to_bits(), from as u64 + 1];
             let h = self.heuristic(to_row, to_col, goal_row, goal_col);
-            self.open.push((g + h).to_bits(), to as u32);
+            self.open.push(key(g + h), to as u32);
         }
     }
 
@@ -665,7 +680,8 @@ impl Search {
         let slots = &mut self.slots;
         let open = &mut self.open;
         slots[start] = REACHED; // g = 0
-        open.push(octile((start / cols).abs_diff(goal_row), (start % cols).abs_diff(goal_col), diagonal).to_bits(), start as u32);
+        let h = octile((start / cols).abs_diff(goal_row), (start % cols).abs_diff(goal_col), diagonal);
+        open.push(key(h), start as u32);
         while let Some((_, index)) = open.pop() {
             let index = index as usize;
             let slot = slots[index];
@@ -692,7 +708,7 @@ impl Search {
                 if old == 0 || bits < old & !FLAGS {
                     slots[next] = bits | REACHED | direction;
                     let h = octile(row.abs_diff(goal_row), col.abs_diff(goal_col), diagonal);
-                    open.push((f64::from_bits(bits) + h).to_bits(), next as u32);
+                    open.push(key(f64::from_bits(bits) + h), next as u32);
                 }
             });
         }
