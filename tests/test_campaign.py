@@ -3,7 +3,6 @@ worker killed on a real multi-process Dask cluster."""
 
 from __future__ import annotations
 
-import importlib.util
 import json
 import math
 import os
@@ -16,15 +15,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-pytest.importorskip("distributed")
-pq = pytest.importorskip("pyarrow.parquet")
+import distributed  # noqa: F401  (the campaign extra is part of the test extra)
+import pyarrow.parquet as pq
 
 from afdsc import campaign as cp  # noqa: E402
 from afdsc.montecarlo import METRIC_COLUMNS, RunBatch, StreamingMetrics, run_batch  # noqa: E402
 
-HAVE_SIM = importlib.util.find_spec("afdsc.sim") is not None
-# The real simulator once issue 3 is in the build; the minimal plant only keeps the machinery testable without it.
-SIMULATOR = "contract-v1" if HAVE_SIM else "minimal"
+SIMULATOR = "contract-v1"
 # Columns that legitimately differ between two runs of the same task (timings).
 TIMING_COLUMNS = {"wall_time_s", "task_wall_time_s", "task_cpu_time_s"}
 
@@ -202,7 +199,6 @@ def test_streamed_metrics_equal_the_whole_trajectory_definition():
     assert rows[2]["settling_time_s"] is None
 
 
-@pytest.mark.skipif(not HAVE_SIM, reason="needs the contract-v1 simulator (afdsc.sim, issue 3)")
 def test_batch_equals_the_simulators_own_loop(monkeypatch):
     """A campaign batch (two plant points, one tracker) gives what afdsc.sim.scenarios.simulate gives."""
     from dataclasses import replace
@@ -392,9 +388,4 @@ def test_scheduler_and_two_workers_survive_a_killed_worker(tmp_path, processes, 
                          ids=lambda p: p.name)
 def test_shipped_campaign_specs_are_valid(path):
     spec = cp.load_spec(path)
-    if HAVE_SIM:
-        from afdsc.sim.baselines import tuned_gains
-
-        if not tuned_gains():
-            pytest.skip("the specs run issue 3's tuned gains, not in this build yet")
-        assert sum(t.runs for t in cp.plan_tasks(spec)) >= len(spec.seeds)
+    assert sum(t.runs for t in cp.plan_tasks(spec)) >= len(spec.seeds)

@@ -134,7 +134,6 @@ def test_bad_mission_configuration_names_the_field():
 
 
 def test_demo_over_a_real_pty_against_the_emulator(tmp_path):
-    pytest.importorskip("afdsc.emulator")
     # shortened: a goal in the corridor (a few seconds of real time); no cartons on the way
     room = mission.load_room(goal=(-0.8, 2.0))
     # SCHED_FIFO where permitted (root, CAP_SYS_NICE): on a loaded machine the normal class lets the kernel

@@ -317,9 +317,9 @@ def test_the_docs_c_crc_matches(tmp_path):
     import shutil
     import subprocess
 
+    # building the package's Rust core already needs a C toolchain (the linker), so one is always here
     cc = shutil.which("cc") or shutil.which("gcc")
-    if cc is None:
-        pytest.skip("no C compiler")
+    assert cc is not None, "no C compiler on PATH"
     code = re.search(r"```c\n(.*?)```", DOC.read_text(encoding="utf-8"), re.S).group(1)
     bodies = [b"123456789"] + [raw[:-2] for _, _, _, raw, _ in VECTORS]
     arrays = ",\n".join("{%d, {%s}}" % (len(b), ", ".join(str(x) for x in b)) for b in bodies)

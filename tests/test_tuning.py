@@ -10,13 +10,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-pytest.importorskip("optuna")
+import optuna  # noqa: F401  (the campaign extra is part of the test extra)
 
 from afdsc import tuning  # noqa: E402
 from afdsc.cli import main  # noqa: E402
 
-HAVE_SIM = importlib.util.find_spec("afdsc.sim") is not None
-SIMULATOR = "contract-v1" if HAVE_SIM else "minimal"
+SIMULATOR = "contract-v1"
 
 
 def tiny(**changes) -> tuning.TuneConfig:
@@ -91,15 +90,12 @@ def test_cli_merges_into_a_tuned_gains_file(tmp_path):
     assert (tmp_path / "tuned_gains-afdsc-tuned-history.png").stat().st_size > 1000
 
 
-@pytest.mark.skipif(not HAVE_SIM, reason="needs the contract-v1 simulator and its tuned gains (issue 3)")
 def test_the_objective_reproduces_the_stored_tuned_gains_score():
     """Issue 3's tuned_gains.json records each controller's objective J under the same procedure (seeds
     100-102, 10 s, paper-a and paper-b50): evaluating those gains with `afdsc tune`'s objective gives it back."""
     from afdsc.sim.baselines import tuned_gains
 
-    stored = tuned_gains().get("tuned", {}).get("afdsc")
-    if stored is None:
-        pytest.skip("no tuned afdsc gains stored yet")
+    stored = tuned_gains()["tuned"]["afdsc"]
     from afdsc.montecarlo import RunBatch, run_batch
 
     worst = 0.0
@@ -113,7 +109,6 @@ def test_the_objective_reproduces_the_stored_tuned_gains_score():
 ISSUE3_TUNER = Path(__file__).resolve().parents[1] / "benchmarks" / "tune.py"
 
 
-@pytest.mark.skipif(not (HAVE_SIM and ISSUE3_TUNER.exists()), reason="needs issue 3's simulator and benchmarks/tune.py")
 def test_lhs_local_reproduces_issue3s_tuner(monkeypatch):
     """`afdsc tune --sampler lhs-local` makes the same draws and decisions as issue 3's benchmarks/tune.py
     (here on a small budget and short runs), so it regenerates python/afdsc/sim/tuned_gains.json."""

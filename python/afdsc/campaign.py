@@ -39,7 +39,7 @@ TASK_RETRIES = 2
 
 SPEC_HELP = """\
 name: mass-friction          # names the campaign (a column of every row)
-simulator: contract-v1       # or 'minimal' (machinery tests only)
+simulator: contract-v1       # the only one: afdsc.sim under benchmark contract v1
 duration: 20.0               # simulated seconds per run (contract v1: 20)
 batch_size: 100              # at most this many runs stepped together in one task
 scenarios: [paper-a]         # contract v1 scenarios
@@ -330,20 +330,8 @@ def sweep_points(spec: CampaignSpec) -> List[Dict[str, float]]:
 
 def base_gains(kind: str, variant: str, simulator: str) -> dict:
     """The gains dict a controller starts from: the simulator's named variant (``afdsc.sim.baselines``)."""
-    if simulator == "minimal":
-        if kind not in ("afdsc", "dsc"):
-            raise ValueError(f"controllers.{kind}: the minimal simulator drives only afdsc and dsc")
-        gains = {"c1": [10.0] * 3, "lam": [10.0] * 3, "c2": [0.5] * 3, "filter_time": 0.005, "heading_weight": 0.01,
-                 "boundary_layer": 0.0, "feedforward": True}
-        if kind == "afdsc":
-            gains["fuzzy"] = {"preset": "paper", "e_range": 0.05, "de_range": 0.5, "scale": 1.0}
-        else:
-            gains["c3"] = [30.0] * 3
-        return gains
-    try:
-        from afdsc.sim import baselines  # noqa: PLC0415
-    except ImportError as error:
-        raise RuntimeError("simulator contract-v1 needs afdsc.sim (issue 3), which this build does not have") from error
+    from afdsc.sim import baselines  # noqa: PLC0415
+
     try:
         return json.loads(json.dumps(baselines.gains_for(kind, variant)))
     except ValueError as error:

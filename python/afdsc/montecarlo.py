@@ -11,13 +11,9 @@ Metrics are contract v1's (spec section 4) computed on the TRUE pose, streamed p
 batch of thousands of 20 s runs needs no trajectory memory; ``tests/test_campaign.py`` checks the stream
 against the whole-trajectory definition.
 
-Two simulators sit behind the seam:
-
-- ``contract-v1``: the project's simulator (``afdsc.sim``: true-robot plant in Rust, contract v1's
-  sensors, scenarios and baselines). This is what every published campaign runs.
-- ``minimal``: a small NumPy reduced-dynamics plant (spec section 1, no slip, exact velocities, pose noise
-  only) that exists so the campaign machinery can be tested without the full simulator. Rows say which
-  simulator made them; never report a ``minimal`` figure as a contract result.
+Behind the seam is one simulator, ``contract-v1``: the project's (``afdsc.sim``: the true-robot plant in
+Rust, contract v1's sensors, scenarios and baselines, driven by :mod:`afdsc.simloop`). Rows name it, so that a
+later contract version or simulator is told apart.
 """
 
 from __future__ import annotations
@@ -26,12 +22,12 @@ import json
 import math
 import time
 from dataclasses import dataclass
-from typing import Dict, List, Optional, Sequence, Tuple
+from typing import Dict, List, Optional, Tuple
 
 import numpy as np
 
 CONTRACT_VERSION = "v1"
-SIMULATORS = ("contract-v1", "minimal")
+SIMULATORS = ("contract-v1",)
 CONTROL_PERIOD = 1e-3  # Ts of contract v1
 #: Contract v1's metric window starts at 2 s; a run shorter than 4 s starts it half way (as afdsc.sim does).
 METRIC_START = 2.0
@@ -176,12 +172,9 @@ def run_batch(batch: RunBatch) -> List[Dict[str, object]]:
     """Runs every (point, seed) of the batch together; one row per run, points outer, seeds inner. Each row
     holds the plant overrides (``plant.NAME``), the seed and the metrics; the campaign adds the rest."""
     start, cpu_start = time.perf_counter(), time.process_time()
-    if batch.simulator == "minimal":
-        metrics, robot_steps = _run_minimal(batch)
-    else:
-        from afdsc import simloop  # noqa: PLC0415 - needs afdsc.sim (issue 3)
+    from afdsc import simloop  # noqa: PLC0415
 
-        metrics, robot_steps = simloop.run(batch)
+    metrics, robot_steps = simloop.run(batch)
     wall, cpu = time.perf_counter() - start, time.process_time() - cpu_start
     rows = []
     i = 0
@@ -198,95 +191,6 @@ def run_batch(batch: RunBatch) -> List[Dict[str, object]]:
             rows.append(row)
             i += 1
     return rows
-
-
-# --------------------------------------------------------------------------------------------------------
-# The `minimal` simulator: for the campaign machinery's tests only (see module docstring).
-
-_MINIMAL_SCENARIOS = {
-    # mass, disturbance amplitude, disturbance noise (contract v1's cases; no slip, no load step)
-    "paper-a": (10.0, 0.0, 0.0),
-    "paper-b": (30.0, 0.0, 0.0),
-    "paper-b50": (50.0, 0.5, 0.2),
-}
-
-
-def _circle(t: np.ndarray, offset: float = 0.05):
-    w = 2 * math.pi / 5
-    phi = w * t + math.pi / 2
-    pose = np.stack([1 + np.cos(phi), 1 + np.sin(phi), phi + math.pi / 2 - math.asin(offset)], axis=-1)
-    vel = np.stack([-w * np.sin(phi), w * np.cos(phi), np.full_like(t, w)], axis=-1)
-    acc = np.stack([-w * w * np.cos(phi), -w * w * np.sin(phi), np.zeros_like(t)], axis=-1)
-    return pose, vel, acc
-
-
-def _run_minimal(batch: RunBatch):
-    import afdsc  # noqa: PLC0415
-    from afdsc.references import wrap_angle  # noqa: PLC0415
-
-    if batch.controller not in ("afdsc", "dsc"):
-        raise ValueError(f"controller: the minimal simulator drives only afdsc and dsc, got {batch.controller!r}")
-    if batch.scenario not in _MINIMAL_SCENARIOS:
-        raise ValueError(f"scenario: the minimal simulator knows {sorted(_MINIMAL_SCENARIOS)}, got {batch.scenario!r}")
-    gains = batch.gains
-    kwargs = {k: v for k, v in gains.items() if k not in ("fuzzy", "feedforward")}
-    if batch.controller == "afdsc":
-        fuzzy = gains.get("fuzzy") or {}
-        outputs = [o * fuzzy.get("scale", 1.0) for o in (20.0, 25.0, 30.0, 35.0, 40.0)]
-        kwargs["fuzzy"] = afdsc.FuzzyGain(preset=fuzzy.get("preset", "paper"), e_range=fuzzy.get("e_range", 0.05),
-                                          de_range=fuzzy.get("de_range", 0.5), outputs=outputs)
-    else:
-        kwargs["fuzzy"] = None
-    feedforward = bool(gains.get("feedforward", True))
-    n_seeds = len(batch.seeds)
-    n = batch.runs
-    base_mass, base_amp, base_noise = _MINIMAL_SCENARIOS[batch.scenario]
-    mass, inertia, amp, noise, c_rr, fv, fw = (np.empty(n) for _ in range(7))
-    for p, point in enumerate(batch.points):
-        values = dict(point)
-        sl = slice(p * n_seeds, (p + 1) * n_seeds)
-        m = values.get("mass", base_mass)
-        mass[sl], inertia[sl] = m, values.get("inertia", 0.56 * m / 10)
-        amp[sl], noise[sl] = values.get("disturbance_amplitude", base_amp), values.get("disturbance_noise", base_noise)
-        c_rr[sl], fv[sl], fw[sl] = (values.get("rolling_resistance", 0.015), values.get("viscous_linear", 0.5),
-                                    values.get("viscous_angular", 0.1))
-        if "mu" in values:
-            raise ValueError("plant.mu: the minimal simulator has no slip model")
-    controller = afdsc.BatchController(n, ts=CONTROL_PERIOD, torque_limit=10.0, **kwargs)
-    ts, steps = CONTROL_PERIOD, int(round(batch.duration / CONTROL_PERIOD))
-    t = np.arange(steps + 1) * ts
-    ref_pose, ref_vel, ref_acc = _circle(t)
-    seeds = list(batch.seeds) * len(batch.points)
-    rngs = [np.random.default_rng(np.random.SeedSequence(int(s)).spawn(2)[i]) for i in range(2) for s in seeds]
-    pose_rngs, dist_rngs = rngs[:n], rngs[n:]
-    pose_noise = np.stack([g.standard_normal((steps + 1, 3)) for g in pose_rngs], axis=1) * np.array([5e-4, 5e-4, 5e-4])
-    dist_noise = np.stack([g.standard_normal((steps + 1, 2)) for g in dist_rngs], axis=1) * noise[None, :, None]
-    q = np.repeat(ref_pose[:1], n, axis=0) + np.array([0.05, -0.05, 0.05])
-    v = np.zeros((n, 2))
-    r, half, a = 0.06, 0.3, 0.05
-    stream = StreamingMetrics(n, metric_window(batch.duration), ts)
-    substeps = 2
-    h = ts / substeps
-    for k in range(steps + 1):
-        measured = q + pose_noise[k]
-        torque = controller.step(measured, v, ref_pose[k].reshape(1, 3).repeat(n, 0), ref_vel[k].reshape(1, 3).repeat(n, 0),
-                                 ref_acc[k].reshape(1, 3).repeat(n, 0) if feedforward else None)
-        error = q - ref_pose[k]
-        error[:, 2] = wrap_angle(error[:, 2])
-        stream.update(t[k], t[k] + ts, error, torque)
-        if k == steps:
-            break
-        tk = t[k]
-        disturbance = amp[:, None] * np.array([math.sin(2 * math.pi * 0.7 * tk), math.cos(2 * math.pi * 1.3 * tk)]) + dist_noise[k]
-        tau = torque - disturbance
-        for _ in range(substeps):
-            th, w = q[:, 2], v[:, 1]
-            c, s = np.cos(th), np.sin(th)
-            force = (tau[:, 0] + tau[:, 1]) / r + mass * a * w * w - fv * v[:, 0] - c_rr * mass * 9.81 * np.tanh(v[:, 0] / 0.01)
-            moment = half * (tau[:, 0] - tau[:, 1]) / r - mass * a * w * v[:, 0] - fw * w - c_rr * mass * 9.81 * half * np.tanh(w / 0.01)
-            q = q + h * np.stack([c * v[:, 0] - a * s * w, s * v[:, 0] + a * c * w, w], axis=-1)
-            v = v + h * np.stack([force / mass, moment / inertia], axis=-1)
-    return stream.rows(), n * (steps + 1)
 
 
 __all__ = ["CONTRACT_VERSION", "METRIC_COLUMNS", "PLANT_PARAMETERS", "RunBatch", "SIMULATORS", "StreamingMetrics",

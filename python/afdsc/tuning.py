@@ -33,14 +33,13 @@ import copy
 import json
 import math
 import os
-import sys
 import time
 from dataclasses import dataclass
 from typing import Any, Dict, List, Mapping, Optional, Sequence, Tuple
 
 import numpy as np
 
-from afdsc.montecarlo import RunBatch
+from afdsc.montecarlo import SIMULATORS, RunBatch
 
 #: The paper's Table 2 (simulation): max errors x, y (m), θ (rad) and settling time (s) per case.
 TABLE2 = {"A": (0.0038, 0.0029, 0.0021, 0.4), "B": (0.0063, 0.0049, 0.0035, 0.8)}
@@ -112,14 +111,9 @@ class TuneConfig:
 
 def start_gains(kind: str, variant: str, simulator: str = "contract-v1") -> dict:
     """The hand-set starting point; "tuned-w1" turns off the improvements (w_θ = 1, sgn, no feedforward)."""
-    if simulator == "minimal":
-        from afdsc.campaign import base_gains  # noqa: PLC0415
+    from afdsc.sim.baselines import START_GAINS  # noqa: PLC0415
 
-        gains = base_gains(kind, "start", simulator)
-    else:
-        from afdsc.sim.baselines import START_GAINS  # noqa: PLC0415
-
-        gains = copy.deepcopy(START_GAINS[kind])
+    gains = copy.deepcopy(START_GAINS[kind])
     if variant == "tuned-w1":
         gains.update(heading_weight=1.0, boundary_layer=0.0, feedforward=False)
     return gains
@@ -391,7 +385,7 @@ def add_tune_arguments(parser) -> None:
     parser.add_argument("--scheduler", metavar="tcp://HOST:PORT", help="evaluate on this Dask cluster")
     parser.add_argument("--workers", type=int, help="LocalCluster worker processes (default: the number of cores)")
     parser.add_argument("--local", action="store_true", help="evaluate in this process, no Dask (small runs)")
-    parser.add_argument("--simulator", default="contract-v1", choices=("contract-v1", "minimal"), help=argparse_hide())
+    parser.add_argument("--simulator", default="contract-v1", choices=SIMULATORS, help=argparse_hide())
     parser.add_argument("--history-plot", help="PNG of the tuning history (default: beside --out)")
 
 
