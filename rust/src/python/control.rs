@@ -400,29 +400,14 @@ pub struct BatchController {
 
 #[pymethods]
 impl BatchController {
+    /// `n` robots; the keywords are exactly `Controller`'s, which validates them.
     #[new]
-    #[pyo3(signature = (n, *, preset=None, robot=None, ts=None, c1=None, lam=None, c2=None, filter_time=None, fuzzy=FuzzyArg::Default,
-        c3=None, torque_limit=None, boundary_layer=None, heading_weight=None, friction_viscous=None, friction_coulomb=None))]
-    #[allow(clippy::too_many_arguments)]
-    fn new(
-        n: usize,
-        preset: Option<&str>,
-        robot: Option<PyRef<'_, Robot>>,
-        ts: Option<f64>,
-        c1: Option<&Bound<'_, PyAny>>,
-        lam: Option<&Bound<'_, PyAny>>,
-        c2: Option<&Bound<'_, PyAny>>,
-        filter_time: Option<f64>,
-        fuzzy: FuzzyArg,
-        c3: Option<&Bound<'_, PyAny>>,
-        torque_limit: Option<f64>,
-        boundary_layer: Option<f64>,
-        heading_weight: Option<f64>,
-        friction_viscous: Option<&Bound<'_, PyAny>>,
-        friction_coulomb: Option<&Bound<'_, PyAny>>,
-    ) -> PyResult<Self> {
-        let config = config_from(preset, robot, ts, c1, lam, c2, filter_time, fuzzy, c3, torque_limit, boundary_layer,
-            heading_weight, friction_viscous, friction_coulomb)?;
+    #[pyo3(signature = (n, **options), text_signature = "(n, *, preset=None, robot=None, ts=None, c1=None, lam=None, \
+        c2=None, filter_time=None, fuzzy=..., c3=None, torque_limit=None, boundary_layer=None, heading_weight=None, \
+        friction_viscous=None, friction_coulomb=None)")]
+    fn new(py: Python<'_>, n: usize, options: Option<&Bound<'_, PyDict>>) -> PyResult<Self> {
+        let template = py.get_type::<Controller>().call((), options)?;
+        let config = template.cast::<Controller>()?.borrow().inner.config().clone();
         Ok(Self { inner: controller::BatchController::new(n, config)? })
     }
 
