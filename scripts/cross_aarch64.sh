@@ -10,10 +10,10 @@
 #                           manylinux_2_34, which JetPack 5 / Ubuntu 20.04 with glibc 2.31 rejects)
 #   SUITE=bookworm          Debian release of the arm64 test root (bullseye has glibc 2.31,
 #                           the same as JetPack 5's Ubuntu 20.04)
-#   CROSS_ROOT=/work/cross-root/$SUITE-arm64   arm64 Debian root used for the qemu run
-#   ZIG_VENV=/work/cross-root/zig-venv         venv holding maturin + ziglang when ZIG=1
+#   CROSS_ROOT=<repo>/../cross-root/$SUITE-arm64   arm64 Debian root used for the qemu run (outside the repo)
+#   ZIG_VENV=<repo>/../cross-root/zig-venv         venv holding maturin + ziglang when ZIG=1
 #   MIRROR=<url>            Debian mirror for debootstrap (default: the one apt already uses)
-#   HOST_PY=/work/venv/bin/python   x86_64 Python with afdsc installed, for the comparison
+#   HOST_PY=python3                 x86_64 Python with afdsc installed, for the comparison
 #   SKIP_APT=1              do not run apt-get (packages already installed)
 #
 # Why no binfmt_misc: registering a binfmt handler changes the (shared) host kernel and
@@ -27,10 +27,10 @@ set -euo pipefail
 TARGET=aarch64-unknown-linux-gnu
 JOBS=${JOBS:-1}
 SUITE=${SUITE:-bookworm}
-CROSS_ROOT=${CROSS_ROOT:-/work/cross-root/$SUITE-arm64}
-ZIG_VENV=${ZIG_VENV:-/work/cross-root/zig-venv}
-HOST_PY=${HOST_PY:-/work/venv/bin/python}
 REPO=$(cd "$(dirname "$0")/.." && pwd)
+CROSS_ROOT=${CROSS_ROOT:-$(dirname "$REPO")/cross-root/$SUITE-arm64}
+ZIG_VENV=${ZIG_VENV:-$(dirname "$REPO")/cross-root/zig-venv}
+HOST_PY=${HOST_PY:-python3}
 OUT=$REPO/dist/aarch64
 
 log() { printf '\n==> %s\n' "$*"; }

@@ -216,57 +216,6 @@ impl<'a, 'py> FromPyObject<'a, 'py> for FuzzyArg {
     }
 }
 
-/// Builds a configuration from keyword arguments; what is not given keeps the core's default.
-#[allow(clippy::too_many_arguments)]
-fn config_from(
-    preset: Option<&str>,
-    robot: Option<PyRef<'_, Robot>>,
-    ts: Option<f64>,
-    c1: Option<&Bound<'_, PyAny>>,
-    lam: Option<&Bound<'_, PyAny>>,
-    c2: Option<&Bound<'_, PyAny>>,
-    filter_time: Option<f64>,
-    fuzzy: FuzzyArg,
-    c3: Option<&Bound<'_, PyAny>>,
-    torque_limit: Option<f64>,
-    boundary_layer: Option<f64>,
-    heading_weight: Option<f64>,
-    friction_viscous: Option<&Bound<'_, PyAny>>,
-    friction_coulomb: Option<&Bound<'_, PyAny>>,
-) -> PyResult<ControllerConfig> {
-    let mut config = match preset {
-        None => ControllerConfig::default(),
-        Some(name) => GainPreset::from_name(name)?.config(),
-    };
-    if let Some(robot) = robot {
-        config.robot = robot.model;
-    }
-    config.ts = ts.unwrap_or(config.ts);
-    for (name, given, slot) in [("c1", c1, &mut config.c1), ("lam", lam, &mut config.lam), ("c2", c2, &mut config.c2), ("c3", c3, &mut config.c3)] {
-        if let Some(value) = given {
-            *slot = per_axis(name, value)?;
-        }
-    }
-    config.filter_time = filter_time.unwrap_or(config.filter_time);
-    match fuzzy {
-        FuzzyArg::Default => {}
-        FuzzyArg::Off => config.fuzzy = None,
-        FuzzyArg::Gains(gains) => config.fuzzy = Some(gains),
-    }
-    config.torque_limit = torque_limit.unwrap_or(config.torque_limit);
-    config.boundary_layer = boundary_layer.unwrap_or(config.boundary_layer);
-    config.heading_weight = heading_weight.unwrap_or(config.heading_weight);
-    let mut friction = config.friction;
-    if let Some(value) = friction_viscous {
-        friction.viscous = vector::<2>("friction_viscous", value)?;
-    }
-    if let Some(value) = friction_coulomb {
-        friction.coulomb = vector::<2>("friction_coulomb", value)?;
-    }
-    config.friction = friction;
-    Ok(config)
-}
-
 /// Read-only view of a configuration, shared by both controller classes.
 fn config_dict<'py>(py: Python<'py>, config: &ControllerConfig) -> PyResult<Bound<'py, PyDict>> {
     let d = PyDict::new(py);
@@ -313,8 +262,37 @@ impl Controller {
         friction_viscous: Option<&Bound<'_, PyAny>>,
         friction_coulomb: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<Self> {
-        let config = config_from(preset, robot, ts, c1, lam, c2, filter_time, fuzzy, c3, torque_limit, boundary_layer,
-            heading_weight, friction_viscous, friction_coulomb)?;
+        // what is not given keeps the preset's value (the core's default unless a preset is named)
+        let mut config = match preset {
+            None => ControllerConfig::default(),
+            Some(name) => GainPreset::from_name(name)?.config(),
+        };
+        if let Some(robot) = robot {
+            config.robot = robot.model;
+        }
+        config.ts = ts.unwrap_or(config.ts);
+        for (name, given, slot) in [("c1", c1, &mut config.c1), ("lam", lam, &mut config.lam), ("c2", c2, &mut config.c2), ("c3", c3, &mut config.c3)] {
+            if let Some(value) = given {
+                *slot = per_axis(name, value)?;
+            }
+        }
+        config.filter_time = filter_time.unwrap_or(config.filter_time);
+        match fuzzy {
+            FuzzyArg::Default => {}
+            FuzzyArg::Off => config.fuzzy = None,
+            FuzzyArg::Gains(gains) => config.fuzzy = Some(gains),
+        }
+        config.torque_limit = torque_limit.unwrap_or(config.torque_limit);
+        config.boundary_layer = boundary_layer.unwrap_or(config.boundary_layer);
+        config.heading_weight = heading_weight.unwrap_or(config.heading_weight);
+        let mut friction = config.friction;
+        if let Some(value) = friction_viscous {
+            friction.viscous = vector::<2>("friction_viscous", value)?;
+        }
+        if let Some(value) = friction_coulomb {
+            friction.coulomb = vector::<2>("friction_coulomb", value)?;
+        }
+        config.friction = friction;
         Ok(Self { inner: controller::Controller::new(config)? })
     }
 
