@@ -17,7 +17,6 @@ Writes python/afdsc/sim/tuned_gains.json (kept in the repository). Takes ~15 min
 from __future__ import annotations
 
 import argparse
-import copy
 import json
 import math
 import os
@@ -26,8 +25,9 @@ import time
 
 import numpy as np
 
-from afdsc.sim.baselines import START_GAINS, TUNED_GAINS_PATH
+from afdsc.sim.baselines import TUNED_GAINS_PATH
 from afdsc.sim.scenarios import simulate
+from afdsc.tuning import SPACES, apply_parameters, read_parameter, start_gains
 
 SEEDS = (100, 101, 102)
 DURATION = 10.0
@@ -38,59 +38,8 @@ PAPER = {
 }
 TORQUE_LIMIT = 10.0
 
-# (name, low, high) of each tuned parameter, log-uniform; how it maps into gains is in `apply`.
-CORE_LAW = [("c1_xy", 1, 100), ("c1_theta", 1, 100), ("lam_xy", 1, 100), ("lam_theta", 1, 100), ("c2", 0.01, 5),
-            ("filter_time", 0.001, 0.05)]
-FUZZY = [("fuzzy_scale", 0.1, 10), ("e_range", 0.001, 0.1), ("de_range", 0.01, 1)]
-IMPROVED = [("heading_weight", 1e-4, 1), ("boundary_layer", 1e-4, 0.1)]
-SPACES = {
-    # "tuned-w1": the printed law (w_θ = 1, sgn, no reference acceleration); only its gains move.
-    ("afdsc", "tuned-w1"): CORE_LAW + FUZZY,
-    ("dsc", "tuned-w1"): CORE_LAW + [("c3_xy", 1, 300), ("c3_theta", 1, 300)],
-    # "tuned": the named variant AFDSC-W (weighted inverses, boundary layer, exact feedforward q̈_d).
-    ("afdsc", "tuned"): CORE_LAW + FUZZY + IMPROVED,
-    ("dsc", "tuned"): CORE_LAW + [("c3_xy", 1, 300), ("c3_theta", 1, 300)] + IMPROVED,
-    ("smc", "tuned"): [("lam_xy", 1, 100), ("lam_theta", 1, 100), ("k", 0.01, 5), ("K_xy", 1, 300),
-                       ("K_theta", 1, 300)] + IMPROVED,
-    ("kanayama", "tuned"): [("kx", 0.5, 100), ("ky", 1, 2000), ("ktheta", 0.5, 200), ("kv", 1, 500), ("kw", 1, 500)],
-}
-
-
-def start_point(kind: str, variant: str) -> dict:
-    gains = copy.deepcopy(START_GAINS[kind])
-    if variant == "tuned-w1":
-        gains.update(heading_weight=1.0, boundary_layer=0.0, feedforward=False)
-    return gains
-
-
-def read(gains: dict, name: str) -> float:
-    axis = {"xy": 0, "theta": 2}
-    for key, value in gains.items():
-        if isinstance(value, list) and name.startswith(key + "_"):
-            return value[axis[name[len(key) + 1:]]]
-    if name in ("fuzzy_scale", "e_range", "de_range"):
-        return gains["fuzzy"]["scale" if name == "fuzzy_scale" else name]
-    value = gains[name]
-    return value[0] if isinstance(value, list) else value
-
-
-def apply(base: dict, params: dict) -> dict:
-    gains = copy.deepcopy(base)
-    for name, value in params.items():
-        value = float(value)
-        if name in ("fuzzy_scale", "e_range", "de_range"):
-            gains["fuzzy"]["scale" if name == "fuzzy_scale" else name] = value
-        elif name.endswith("_xy"):
-            key = name[:-3]
-            gains[key] = [value, value, gains[key][2]]
-        elif name.endswith("_theta") and name[:-6] in gains and isinstance(gains[name[:-6]], list):
-            key = name[:-6]
-            gains[key] = [gains[key][0], gains[key][1], value]
-        elif isinstance(gains.get(name), list):
-            gains[name] = [value] * len(gains[name])
-        else:
-            gains[name] = value
-    return gains
+# The search space, the start point and the parameter <-> gains mapping are afdsc.tuning's: `afdsc tune
+# --sampler lhs-local` runs this same procedure, and both must move together.
 
 
 def objective(kind: str, gains: dict) -> "tuple[float, dict]":
@@ -121,16 +70,16 @@ def latin_hypercube(rng, n, dims):
 
 def tune(kind: str, variant: str, seed: int = 0, log=print) -> dict:
     space = SPACES[(kind, variant)]
-    base = start_point(kind, variant)
+    base = start_gains(kind, variant)
     lo = np.log([s[1] for s in space])
     hi = np.log([s[2] for s in space])
     names = [s[0] for s in space]
     rng = np.random.default_rng(seed)
-    x0 = np.clip(np.log([read(base, n) if read(base, n) > 0 else math.exp(l) for n, l in zip(names, lo)]), lo, hi)
+    x0 = np.clip(np.log([read_parameter(base, n) if read_parameter(base, n) > 0 else math.exp(l) for n, l in zip(names, lo)]), lo, hi)
 
     def evaluate(x):
         params = dict(zip(names, np.exp(x)))
-        gains = apply(base, params)
+        gains = apply_parameters(base, params)
         score, detail = objective(kind, gains)
         return score, gains, detail
 
