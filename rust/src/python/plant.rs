@@ -19,60 +19,6 @@ pub struct Plant {
     inner: plant::Plant,
 }
 
-#[allow(clippy::too_many_arguments)]
-fn params_from(
-    mass: f64,
-    inertia: f64,
-    wheel_radius: f64,
-    half_track: f64,
-    offset: f64,
-    com_offset: f64,
-    viscous: [f64; 2],
-    rolling_resistance: f64,
-    gravity: f64,
-    coulomb_smoothing: f64,
-    torque_limit: f64,
-    wheel_inertia: f64,
-    mu: Option<f64>,
-    patch: Option<[f64; 5]>,
-    drive_load_fraction: f64,
-    stick_speed: f64,
-    stick_rate: f64,
-) -> PyResult<PlantParams> {
-    let traction = match mu {
-        None => {
-            if patch.is_some() {
-                return Err(ParameterError::new("patch", "a friction patch needs the slip model (give mu)").into());
-            }
-            None
-        }
-        Some(mu) => Some(Traction {
-            mu,
-            patch: patch.map(|p| FrictionPatch { x_min: p[0], x_max: p[1], y_min: p[2], y_max: p[3], mu: p[4] }),
-            drive_load_fraction,
-            stick_speed,
-            stick_rate,
-        }),
-    };
-    let params = PlantParams {
-        mass,
-        inertia,
-        wheel_radius,
-        half_track,
-        offset,
-        com_offset,
-        viscous,
-        rolling_resistance,
-        gravity,
-        coulomb_smoothing,
-        torque_limit,
-        wheel_inertia,
-        traction,
-    };
-    params.validate()?;
-    Ok(params)
-}
-
 fn array2<'py>(py: Python<'py>, flat: Vec<f64>, cols: usize) -> Bound<'py, PyArray2<f64>> {
     let n = flat.len() / cols;
     numpy::ndarray::Array2::from_shape_vec((n, cols), flat).expect("rows x cols").into_pyarray(py)
@@ -108,8 +54,37 @@ impl Plant {
         stick_speed: f64,
         stick_rate: f64,
     ) -> PyResult<Self> {
-        let params = params_from(mass, inertia, wheel_radius, half_track, offset, com_offset, viscous, rolling_resistance,
-            gravity, coulomb_smoothing, torque_limit, wheel_inertia, mu, patch, drive_load_fraction, stick_speed, stick_rate)?;
+        let traction = match mu {
+            None => {
+                if patch.is_some() {
+                    return Err(ParameterError::new("patch", "a friction patch needs the slip model (give mu)").into());
+                }
+                None
+            }
+            Some(mu) => Some(Traction {
+                mu,
+                patch: patch.map(|p| FrictionPatch { x_min: p[0], x_max: p[1], y_min: p[2], y_max: p[3], mu: p[4] }),
+                drive_load_fraction,
+                stick_speed,
+                stick_rate,
+            }),
+        };
+        let params = PlantParams {
+            mass,
+            inertia,
+            wheel_radius,
+            half_track,
+            offset,
+            com_offset,
+            viscous,
+            rolling_resistance,
+            gravity,
+            coulomb_smoothing,
+            torque_limit,
+            wheel_inertia,
+            traction,
+        };
+        params.validate()?;
         let n = poses.len()?;
         let poses = matrix("poses", poses, n, 3)?;
         Ok(Self { inner: plant::Plant::new(params, rows::<3>(&poses))? })
