@@ -47,7 +47,7 @@ from afdsc.loop import (DeadlineStats, FixedRateLoop, LoopConfig, Odometry, Odom
                         RobotState)
 from afdsc.maps.costmap import INSCRIBED, LETHAL, MAX_FREE, UNKNOWN, Costmap, InflationConfig, inflate_occupancy
 from afdsc.maps.rosmap import OCCUPIED, OccupancyMap, read_rosmap
-from afdsc.planning import (MotionLimits, Reference, point_c_reference, reference_from_curve, shortcut,
+from afdsc.planning import (MotionLimits, Reference, parse_point, point_c_reference, reference_from_curve, shortcut,
                             smooth_curve)
 from afdsc.sim.lidar import Lidar, LidarConfig
 
@@ -1098,17 +1098,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "preempt them")
     parser.add_argument("--out", type=Path, default=Path("afdsc-demo"), metavar="DIR",
                         help="output folder (default ./afdsc-demo): summary.json, PNGs, run.mcap")
-    parser.add_argument("--goal", type=_xy, default=None, metavar="X,Y",
+    parser.add_argument("--goal", type=parse_point, default=None, metavar="X,Y",
                         help="goal of the robot's centre in map metres (default: the middle of the room)")
     parser.add_argument("--quiet", action="store_true", help="no per-run lines or progress bar")
-
-
-def _xy(text: str) -> Tuple[float, float]:
-    try:
-        x, y = (float(v) for v in text.split(","))
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected X,Y in metres, got {text!r}") from None
-    return x, y
 
 
 def run(args: argparse.Namespace) -> int:

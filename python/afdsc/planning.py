@@ -308,7 +308,8 @@ def plan_route(
 # ---- the `afdsc plan` verb ----
 
 
-def _point(text: str) -> Tuple[float, float]:
+def parse_point(text: str) -> Tuple[float, float]:
+    """An `X,Y` command-line argument in metres (used by every verb that takes a point)."""
     try:
         x, y = (float(v) for v in text.split(","))
     except ValueError:
@@ -318,8 +319,8 @@ def _point(text: str) -> Tuple[float, float]:
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("map", type=Path, metavar="MAP.yaml", help="ROS map_server YAML (image beside it)")
-    parser.add_argument("--start", type=_point, required=True, metavar="X,Y", help="start in world metres (write --start=-1,2 for a negative X)")
-    parser.add_argument("--goal", type=_point, required=True, metavar="X,Y", help="goal in world metres")
+    parser.add_argument("--start", type=parse_point, required=True, metavar="X,Y", help="start in world metres (write --start=-1,2 for a negative X)")
+    parser.add_argument("--goal", type=parse_point, required=True, metavar="X,Y", help="goal in world metres")
     parser.add_argument("--out", type=Path, required=True, metavar="DIR", help="directory for path.json and path.png")
     parser.add_argument("--robot-radius", type=float, default=0.3, help="inscribed radius in metres (default 0.3)")
     parser.add_argument("--inflation-radius", type=float, default=0.55, help="metres (default 0.55)")
