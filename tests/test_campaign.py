@@ -199,22 +199,30 @@ def test_streamed_metrics_equal_the_whole_trajectory_definition():
     assert rows[2]["settling_time_s"] is None
 
 
-def test_batch_equals_the_simulators_own_loop(monkeypatch):
-    """A campaign batch (two plant points, one tracker) gives what afdsc.sim.scenarios.simulate gives."""
+@pytest.mark.parametrize("scenario, controller, duration", [
+    ("paper-b50", "afdsc", 0.8),  # disturbance; the Rust law, no Python per period
+    ("slip", "dsc", 0.8),  # the slip model
+    ("paper-a", "smc", 0.8),  # a NumPy law called back from the loop
+    ("paper-b", "kanayama", 0.8),  # the unicycle reference channels
+    ("load-step", "afdsc", 10.3),  # the load goes on at 10 s, mid-chunk
+])
+def test_batch_equals_the_simulators_own_loop(monkeypatch, scenario, controller, duration):
+    """A campaign batch (two plant points, one tracker, the core's ClosedLoop) gives what
+    afdsc.sim.scenarios.simulate (its own Python loop, whole-trajectory metrics) gives."""
     from dataclasses import replace
 
     from afdsc.sim import scenarios
 
-    duration, seeds = 0.8, (0, 3)
-    batch = RunBatch("paper-b50", "afdsc", json.dumps(cp.base_gains("afdsc", "start", "contract-v1")),
+    seeds = (0, 3)
+    batch = RunBatch(scenario, controller, json.dumps(cp.base_gains(controller, "start", "contract-v1")),
                      points=((), (("mass", 20.0),)), seeds=seeds, duration=duration)
     rows = run_batch(batch)
     gains = json.loads(batch.gains_json)
-    expected = list(scenarios.simulate("paper-b50", "afdsc", seeds=seeds, duration=duration, gains=gains,
+    expected = list(scenarios.simulate(scenario, controller, seeds=seeds, duration=duration, gains=gains,
                                        record_c3=False).per_seed)
-    heavier = replace(scenarios.SCENARIOS["paper-b50"], plant=scenarios.SCENARIOS["paper-b50"].plant.with_mass(20.0))
-    monkeypatch.setitem(scenarios.SCENARIOS, "paper-b50", heavier)
-    expected += scenarios.simulate("paper-b50", "afdsc", seeds=seeds, duration=duration, gains=gains,
+    heavier = replace(scenarios.SCENARIOS[scenario], plant=scenarios.SCENARIOS[scenario].plant.with_mass(20.0))
+    monkeypatch.setitem(scenarios.SCENARIOS, scenario, heavier)
+    expected += scenarios.simulate(scenario, controller, seeds=seeds, duration=duration, gains=gains,
                                    record_c3=False).per_seed
     for row, want in zip(rows, expected):
         assert row["seed"] == want["seed"]
@@ -228,6 +236,34 @@ def test_batch_equals_the_simulators_own_loop(monkeypatch):
         else:
             assert row["settling_time_s"] == pytest.approx(want["settling_time_s"], abs=1e-9)
     assert rows[0]["max_error_x"] != rows[2]["max_error_x"]  # the mass override did something
+
+
+def test_closed_loop_rejects_bad_input_and_keeps_its_state():
+    from afdsc import _core
+    from afdsc.sim.plant import Plant, contract_v1
+
+    plant = Plant(contract_v1("A"), np.zeros((2, 3)))
+    t = np.arange(5) * 1e-3
+    zeros = np.zeros((5, 3))
+    loop = _core.ClosedLoop([plant.core], t, zeros, zeros, zeros, window=(0.0, 0.004))
+    controller = __import__("afdsc").BatchController(2)
+    with pytest.raises(ValueError, match="pose_noise"):
+        loop.run(controller, np.zeros((3, 3)))
+    with pytest.raises(ValueError, match="disturbance"):
+        loop.run(controller, np.zeros((2, 3)), np.zeros((4, 2)))
+    with pytest.raises(ValueError, match="controller"):
+        loop.run(lambda k, pose, velocity: np.zeros((3, 2)), np.zeros((2, 3)))
+    with pytest.raises(ZeroDivisionError):
+        loop.run(lambda k, pose, velocity: 1 / 0, np.zeros((2, 3)))
+    with pytest.raises(ValueError, match="feedforward"):
+        loop.run(lambda k, pose, velocity: np.zeros((2, 2)), np.zeros((2, 3)), feedforward=True)
+    with pytest.raises(ValueError, match="ref_pose"):
+        _core.ClosedLoop([plant.core], t, zeros[:4], zeros, zeros)
+    assert loop.period == 0 and loop.remaining == 5
+    np.testing.assert_array_equal(loop.states, plant.states)
+    loop.run(controller, np.zeros((10, 3)))
+    assert loop.remaining == 0
+    assert loop.metrics()["max_error"].shape == (2, 3)
 
 
 # ---------------------------------------------------------------------------- exactly once, resume, Dask
@@ -337,13 +373,15 @@ def wait_for(predicate, timeout: float, what: str):
     raise AssertionError(f"timed out after {timeout} s waiting for {what}")
 
 
-def test_scheduler_and_two_workers_survive_a_killed_worker(tmp_path, processes, reference_run):
+def test_scheduler_and_two_workers_survive_a_killed_worker(tmp_path, processes):
     """`dask scheduler` + two `dask worker` processes on 127.0.0.1; one worker is SIGKILLed mid-campaign.
     Every run must be in the Parquet file exactly once and equal the LocalCluster result."""
-    # the reference's very tasks: 16 of them on 2 single-threaded workers, so at the first part file both
-    # workers are busy and many tasks wait; the killed worker dies holding a task
-    spec_data = small_spec()
+    # 64 tasks of about 0.1 s on 2 single-threaded workers, so at the first part file both workers are
+    # busy and many tasks wait; the killed worker dies holding a task
+    spec_data = small_spec(duration=20.0, sweep={"parameters": {
+        "plant.mass": [8.0, 15.0, 22.0, 30.0, 37.0, 44.0, 52.0, 60.0], "plant.rolling_resistance": [0.01, 0.02, 0.03, 0.04]}})
     spec_path = write_spec(tmp_path / "spec.yaml", spec_data)
+    reference = cp.run_campaign(cp.spec_from_mapping(spec_data), tmp_path / "reference", cp.ClusterOptions(workers=2))
     scheduler_file = tmp_path / "scheduler.json"
     dask = [sys.executable, "-m", "dask"]
     processes.start(dask + ["scheduler", "--host", "127.0.0.1", "--port", "0", "--no-dashboard",
@@ -380,7 +418,7 @@ def test_scheduler_and_two_workers_survive_a_killed_worker(tmp_path, processes, 
     assert written_at_kill < total, "the campaign finished before the kill: make its tasks longer"
     assert campaign.wait(timeout=300) == 0, (tmp_path / "campaign.log").read_text()
     rows = rows_by_run(out / "results.parquet")
-    assert_same_rows(rows, rows_by_run(reference_run.results_path))
+    assert_same_rows(rows, rows_by_run(reference.results_path))
     assert len(list((out / "parts").glob("*.parquet"))) == total
 
 

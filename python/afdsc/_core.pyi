@@ -1,6 +1,6 @@
 """Type stubs for the compiled core `afdsc._core` (Rust, pyo3)."""
 
-from typing import Dict, Mapping, Optional, Sequence, Tuple, Union, overload
+from typing import Callable, Dict, Mapping, Optional, Sequence, Tuple, Union, overload
 
 import numpy as np
 import numpy.typing as npt
@@ -186,6 +186,58 @@ class Plant:
     def kinetic_energy(self) -> npt.NDArray[np.float64]: ...
     @property
     def time(self) -> float: ...
+    def __len__(self) -> int: ...
+
+#: A tracking law for ``ClosedLoop.run``: (period, measured pose (N, 3), measured velocity (N, 2)) -> (N, 2) torques.
+_Law = Callable[[int, npt.NDArray[np.float64], npt.NDArray[np.float64]], _Array]
+
+class ClosedLoop:
+    """Contract v1's sampled-data loop over the robots of ``plants`` (copied, in order), metrics streamed."""
+
+    def __init__(
+        self,
+        plants: Sequence[Plant],
+        t: Sequence[float],
+        ref_pose: _Array,
+        ref_velocity: _Array,
+        ref_accel: _Array,
+        *,
+        ts: float = 1e-3,
+        substep: float = 1e-4,
+        encoder_ticks: int = 12000,
+        pose_noise_sigma: Tuple[float, float, float] = (0.5e-3, 0.5e-3, 0.5e-3),
+        wheel_radius: float = 0.06,
+        half_track: float = 0.3,
+        window: Tuple[float, float] = (2.0, 20.0),
+        settle_radius: float = 0.01,
+        diverged_error: float = 1.0,
+    ) -> None: ...
+    def run(
+        self,
+        controller: Union[BatchController, _Law],
+        pose_noise: _Array,
+        disturbance: Optional[_Array] = None,
+        *,
+        feedforward: bool = False,
+    ) -> None: ...
+    def set_mass(self, plant: int, mass: float, inertia: float) -> None: ...
+    def metrics(self) -> Dict[str, npt.NDArray[np.generic]]: ...
+    @property
+    def states(self) -> npt.NDArray[np.float64]: ...
+    @property
+    def period(self) -> int: ...
+    @property
+    def remaining(self) -> int: ...
+    def __len__(self) -> int: ...
+
+class StreamingMetrics:
+    """Contract v1's metrics of N runs, fed one sample at a time."""
+
+    def __init__(
+        self, n: int, *, window: Tuple[float, float], dt: float, settle_radius: float = 0.01, diverged_error: float = 1.0
+    ) -> None: ...
+    def update(self, t: float, next_t: float, error: _Array, torque: _Array) -> None: ...
+    def summary(self) -> Dict[str, npt.NDArray[np.generic]]: ...
     def __len__(self) -> int: ...
 
 class NoPathError(RuntimeError):

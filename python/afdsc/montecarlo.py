@@ -12,7 +12,7 @@ batch of thousands of 20 s runs needs no trajectory memory; ``tests/test_campaig
 against the whole-trajectory definition.
 
 Behind the seam is one simulator, ``contract-v1``: the project's (``afdsc.sim``: the true-robot plant in
-Rust, contract v1's sensors, scenarios and baselines, driven by :mod:`afdsc.simloop`). Rows name it, so that a
+Rust, contract v1's sensors, scenarios and baselines, run by the core's ``ClosedLoop`` through :mod:`afdsc.simloop`). Rows name it, so that a
 later contract version or simulator is told apart.
 """
 
@@ -22,9 +22,11 @@ import json
 import math
 import time
 from dataclasses import dataclass
-from typing import Dict, List, Optional, Tuple
+from typing import Dict, List, Tuple
 
 import numpy as np
+
+from afdsc import _core
 
 CONTRACT_VERSION = "v1"
 SIMULATORS = ("contract-v1",)
@@ -104,68 +106,43 @@ def metric_window(duration: float) -> Tuple[float, float]:
 
 
 class StreamingMetrics:
-    """Contract v1's metrics for N robots, updated once per control period (no trajectory kept).
+    """Contract v1's metrics for N robots, updated once per control period (no trajectory kept): the
+    core's (rust/src/simulation.rs, which ``ClosedLoop`` keeps), for a loop run elsewhere.
 
-    ``update(k, t, error, torque)``: sample k at time t, ``error`` (N, 3) true pose minus reference,
-    ``torque`` (N, 2) applied over [t, t + Ts). Same definitions as the whole-trajectory metrics: max and
+    ``update(t, next_t, error, torque)``: sample at time t, ``error`` (N, 3) true pose minus reference,
+    ``torque`` (N, 2) applied over [t, next_t). Same definitions as the whole-trajectory metrics: max and
     RMS of |e| over the window, peak |τ| and ∫‖τ‖² dt and mean |Δτ| per period over the window, settling
     time = first t after which ‖(e_x, e_y)‖ stays below 1 cm to the end, counted from t = 0.
     """
 
     def __init__(self, n: int, window: Tuple[float, float], dt: float, settle_radius: float = SETTLE_RADIUS):
-        self.window, self.dt, self.settle_radius = window, dt, settle_radius
-        self.max_abs = np.zeros((n, 3))
-        self.sum_sq = np.zeros((n, 3))
-        self.count = 0
-        self.peak_torque = np.zeros(n)
-        self.effort = np.zeros(n)
-        self.delta_sum = np.zeros(n)
-        self.delta_count = 0
-        self.previous_torque: Optional[np.ndarray] = None
-        self.last_outside_time = np.full(n, -math.inf)  # time of the sample AFTER the last one outside
-        self.outside_at_end = np.zeros(n, dtype=bool)
-        self.finite = np.ones(n, dtype=bool)
-        self.worst = np.zeros(n)
+        self._core = _core.StreamingMetrics(n, window=window, dt=dt, settle_radius=settle_radius,
+                                            diverged_error=DIVERGED_ERROR)
 
     def update(self, t: float, next_t: float, error: np.ndarray, torque: np.ndarray) -> None:
-        finite = np.all(np.isfinite(error), axis=1)
-        self.finite &= finite
-        error = np.where(finite[:, None], error, np.inf)
-        outside = np.hypot(error[:, 0], error[:, 1]) >= self.settle_radius
-        self.last_outside_time = np.where(outside, next_t, self.last_outside_time)
-        self.outside_at_end = outside
-        self.worst = np.maximum(self.worst, np.hypot(error[:, 0], error[:, 1]))
-        if self.window[0] - 1e-9 <= t <= self.window[1] + 1e-9:
-            abs_error = np.abs(error)
-            np.maximum(self.max_abs, abs_error, out=self.max_abs)
-            self.sum_sq += abs_error**2
-            self.count += 1
-            abs_torque = np.abs(torque).max(axis=1)
-            np.maximum(self.peak_torque, abs_torque, out=self.peak_torque)
-            self.effort += np.sum(torque**2, axis=1) * self.dt
-            if self.previous_torque is not None:
-                self.delta_sum += np.abs(torque - self.previous_torque).mean(axis=1)
-                self.delta_count += 1
-            self.previous_torque = np.array(torque, dtype=float)
+        self._core.update(t, next_t, error, torque)
 
     def rows(self) -> List[Dict[str, object]]:
-        if self.count < 2:
-            raise ValueError(f"window: fewer than 2 samples in [{self.window[0]}, {self.window[1]}] s")
-        rms = np.sqrt(self.sum_sq / self.count)
-        chattering = self.delta_sum / max(self.delta_count, 1)
-        out = []
-        for i in range(len(self.peak_torque)):
-            settled = bool(self.finite[i] and not self.outside_at_end[i])
-            settle = max(0.0, float(self.last_outside_time[i])) if settled else None
-            diverged = bool(not self.finite[i] or self.worst[i] > DIVERGED_ERROR)
-            out.append({
-                "max_error_x": float(self.max_abs[i, 0]), "max_error_y": float(self.max_abs[i, 1]),
-                "max_error_theta": float(self.max_abs[i, 2]),
-                "rms_error_x": float(rms[i, 0]), "rms_error_y": float(rms[i, 1]), "rms_error_theta": float(rms[i, 2]),
-                "settling_time_s": settle, "peak_torque_nm": float(self.peak_torque[i]),
-                "effort": float(self.effort[i]), "chattering": float(chattering[i]), "diverged": diverged,
-            })
-        return out
+        return metric_rows(self._core.summary())
+
+
+def metric_rows(summary: Dict[str, np.ndarray]) -> List[Dict[str, object]]:
+    """One row of :data:`METRIC_COLUMNS` per robot from the core's metric arrays."""
+    out = []
+    for i in range(len(summary["effort"])):
+        settle = float(summary["settling_time_s"][i])
+        row: Dict[str, object] = {}
+        for axis, name in enumerate(("x", "y", "theta")):
+            row[f"max_error_{name}"] = float(summary["max_error"][i, axis])
+        for axis, name in enumerate(("x", "y", "theta")):
+            row[f"rms_error_{name}"] = float(summary["rms_error"][i, axis])
+        row.update({
+            "settling_time_s": None if math.isnan(settle) else settle,
+            "peak_torque_nm": float(summary["peak_torque_nm"][i]), "effort": float(summary["effort"][i]),
+            "chattering": float(summary["chattering"][i]), "diverged": bool(summary["diverged"][i]),
+        })
+        out.append(row)
+    return out
 
 
 def run_batch(batch: RunBatch) -> List[Dict[str, object]]:
@@ -194,4 +171,4 @@ def run_batch(batch: RunBatch) -> List[Dict[str, object]]:
 
 
 __all__ = ["CONTRACT_VERSION", "METRIC_COLUMNS", "PLANT_PARAMETERS", "RunBatch", "SIMULATORS", "StreamingMetrics",
-           "metric_window", "run_batch"]
+           "metric_rows", "metric_window", "run_batch"]

@@ -28,9 +28,12 @@ class InfeasibleReferenceWarning(UserWarning):
 
 
 def wrap_angle(angle):
-    """Wraps angles to (−π, π] (the one place Python does it; the Rust core has its own for the controller)."""
-    wrapped = np.mod(np.asarray(angle, dtype=float) + math.pi, 2.0 * math.pi) - math.pi
-    return np.where(wrapped <= -math.pi, wrapped + 2.0 * math.pi, wrapped)
+    """Wraps angles to (−π, π], leaving those already there as they are (the one place Python does it; the
+    Rust core has its own, the same, for the controller and the simulator)."""
+    angle = np.asarray(angle, dtype=float)
+    wrapped = np.mod(angle + math.pi, 2.0 * math.pi) - math.pi
+    wrapped = np.where(wrapped <= -math.pi, wrapped + 2.0 * math.pi, wrapped)
+    return np.where((angle > -math.pi) & (angle <= math.pi), angle, wrapped)
 
 
 def kinematics(theta: np.ndarray, offset: float) -> np.ndarray:

@@ -1,14 +1,17 @@
 """The contract-v1 simulator behind :func:`afdsc.montecarlo.run_batch`: many plant points, one controller.
 
 The same sampled-data loop as :func:`afdsc.sim.scenarios.simulate` (measure → controller → plant holds the
-torques for Ts, RK4 at 0.1 ms in Rust; same sensors, same random streams per seed, same disturbance,
-same load step), with two differences that a campaign needs and a single scenario run does not:
+torques for Ts, RK4 at 0.1 ms; same sensors, same random streams per seed, same disturbance, same load
+step), run by the core's ``ClosedLoop`` (rust/src/simulation.rs) with two differences that a campaign needs
+and a single scenario run does not:
 
 - the robots of several plant points (other mass, friction, floor μ, disturbance) share ONE tracker
-  (one ``BatchController`` of N = points × seeds), one plant object per point;
+  (one ``BatchController`` of N = points × seeds), one plant per point;
 - metrics are streamed per control period (no (K, N, 3) logs: a batch of 1,000 robots × 20 s would need
   gigabytes), with ``afdsc.metrics``'s definitions and window.
 
+Python draws the noise (each seed's own generators, so a run's numbers do not depend on its batch) a
+chunk of periods at a time and hands each chunk to the loop; with AFDSC or DSC no Python runs per period.
 ``tests/test_campaign.py`` checks that a batch gives the very numbers ``simulate`` gives.
 """
 
@@ -20,14 +23,15 @@ from typing import Dict, List, Mapping, Tuple
 
 import numpy as np
 
-from afdsc import references
-from afdsc.montecarlo import RunBatch, StreamingMetrics
+from afdsc import _core, references
+from afdsc.montecarlo import DIVERGED_ERROR, SETTLE_RADIUS, RunBatch, metric_rows, metric_window
 from afdsc.sim import scenarios as scenario_module
-from afdsc.sim.baselines import NominalModel, make_tracker
-from afdsc.sim.plant import PHI_L, PHI_R, Plant, PlantConfig, Traction, pose_of_c
-from afdsc.sim.sensors import Sensors
+from afdsc.sim.baselines import CoreTracker, NominalModel, Tracker, make_tracker
+from afdsc.sim.plant import PLANT_SUBSTEP, Plant, PlantConfig, Traction
+from afdsc.sim.sensors import generators
 
-#: Rows of pose noise / disturbance drawn at a time: bounded memory, same numbers as drawing all at once.
+#: Periods of pose noise / disturbance drawn and run at a time: bounded memory, same numbers as drawing
+#: all at once.
 NOISE_CHUNK = 2000
 #: Wheel inertia the slip model needs when a spec turns it on for a scenario without it (the `slip`
 #: scenario's value): a slipping wheel must spin up against something.
@@ -61,6 +65,19 @@ def disturbance_of(scenario, overrides: Mapping[str, float]) -> Tuple[float, flo
     return (float(overrides.get("disturbance_amplitude", amplitude)), float(overrides.get("disturbance_noise", noise)))
 
 
+def law_of(tracker: Tracker, n: int, ref: references.Reference, unicycle_rate: np.ndarray):
+    """What ``ClosedLoop.run`` takes as the controller, and whether it wants q̈_d: the Rust
+    ``BatchController`` itself for AFDSC and DSC; a callable around a NumPy tracker (SMC, Kanayama)."""
+    if isinstance(tracker, CoreTracker):
+        return tracker.batch_controller, tracker.feedforward
+    channels = (ref.pose, ref.velocity, ref.accel, ref.unicycle, unicycle_rate)
+
+    def law(k: int, pose: np.ndarray, velocity: np.ndarray) -> np.ndarray:
+        return tracker.step(pose, velocity, *(np.broadcast_to(a[k], (n, a.shape[1])) for a in channels))
+
+    return law, False
+
+
 def run(batch: RunBatch) -> Tuple[List[Dict[str, object]], int]:
     """Metrics of every (point, seed) of the batch, points outer, seeds inner; and the robot-steps done."""
     sc = scenario_module.scenario(batch.scenario)
@@ -72,63 +89,57 @@ def run(batch: RunBatch) -> Tuple[List[Dict[str, object]], int]:
     configs = [plant_for(sc.plant, p) for p in points]
     n = per_point * len(points)
     ref = references.builtin(sc.reference, duration, ts, offset=sc.plant.offset)
-    unicycle_rate = np.gradient(ref.unicycle, ref.t, axis=0)
     start = ref.pose[0] + np.asarray(sc.initial_offset)
     plants = [Plant(config, np.tile(start, (per_point, 1))) for config in configs]
-    # One Sensors for all robots: a seed's noise is the same at every point (common random numbers), and
-    # each robot's streams are exactly those that simulate() gives that seed.
-    sensors = Sensors(sc.sensors, seeds * len(points), sc.plant.wheel_radius, sc.plant.half_track)
-    pose_sigma = np.array([sc.sensors.pose_noise_m, sc.sensors.pose_noise_m, sc.sensors.pose_noise_rad])
-    disturbances = [disturbance_of(sc, p) for p in points]
-    amplitude = np.repeat([d[0] for d in disturbances], per_point)[:, None]
-    noise_sigma = np.repeat([d[1] for d in disturbances], per_point)[:, None]
-    disturbed = bool(np.any(amplitude) or np.any(noise_sigma))
     limits = {c.torque_limit for c in configs}
     if len(limits) != 1:
         raise ValueError("plant: every point of a batch needs the same torque limit")
-    limit = limits.pop()
-    tracker = make_tracker(batch.controller, n, batch.gains, NominalModel(), ts, limit)
-    window = (min(2.0, duration / 2), duration)
-    stream = StreamingMetrics(n, window, ts)
-    offset = sc.plant.offset
-    t = ref.t
-    states = np.concatenate([p.states for p in plants])
-    sensors.start_encoders(states[:, [PHI_R, PHI_L]])
+    tracker = make_tracker(batch.controller, n, batch.gains, NominalModel(), ts, limits.pop())
+    law, feedforward = law_of(tracker, n, ref, np.gradient(ref.unicycle, ref.t, axis=0))
+    pose_sigma = (sc.sensors.pose_noise_m, sc.sensors.pose_noise_m, sc.sensors.pose_noise_rad)
+    loop = _core.ClosedLoop([p.core for p in plants], ref.t, ref.pose, ref.velocity, ref.accel, ts=ts,
+                            substep=PLANT_SUBSTEP, encoder_ticks=sc.sensors.encoder_ticks, pose_noise_sigma=pose_sigma,
+                            wheel_radius=sc.plant.wheel_radius, half_track=sc.plant.half_track,
+                            window=metric_window(duration), settle_radius=SETTLE_RADIUS,
+                            diverged_error=DIVERGED_ERROR)
+    # One stream set per robot: a seed's noise is the same at every point (common random numbers), and
+    # each robot's streams are exactly those that simulate() gives that seed.
+    rngs = generators(seeds * len(points))
+    disturbances = [disturbance_of(sc, p) for p in points]
+    amplitude = np.repeat([d[0] for d in disturbances], per_point)[:, None, None]
+    noise_sigma = np.repeat([d[1] for d in disturbances], per_point)[:, None, None]
+    disturbed = bool(np.any(amplitude) or np.any(noise_sigma))
+    # the load goes on before the plant moves in that period: a chunk ends there
     load_step_index = None if sc.load_step is None else int(round(sc.load_step[0] / ts))
-    pose_noise = dist_noise = None
-    omega_sin, omega_cos = 2 * math.pi * 0.7, 2 * math.pi * 1.3
-    for k in range(steps + 1):
-        chunk_row = k % NOISE_CHUNK
-        if chunk_row == 0:
-            rows = min(NOISE_CHUNK, steps + 1 - k)
-            pose_noise = np.stack([g.standard_normal((rows, 3)) * pose_sigma for g in sensors.rngs["pose"]], axis=1)
-            if disturbed:
-                dist_noise = np.stack([g.standard_normal((rows, 2)) for g in sensors.rngs["disturbance"]], axis=1)
-        true_pose = pose_of_c(states, offset)
-        velocity = sensors.body_velocity(states[:, [PHI_R, PHI_L]], ts)
-        measured = true_pose + pose_noise[chunk_row]
-        tiled = [np.tile(a[k], (n, 1)) for a in (ref.pose, ref.velocity, ref.accel, ref.unicycle, unicycle_rate)]
-        tau = tracker.step(measured, velocity, *tiled)
-        if not np.all(np.isfinite(tau)):
-            tau = np.nan_to_num(tau)
-        error = true_pose - tiled[0]
-        error[:, 2] = references.wrap_angle(error[:, 2])
-        next_t = t[k + 1] if k < steps else t[k] + ts
-        stream.update(t[k], next_t, error, np.clip(tau, -limit, limit))
-        if k == steps:
-            break
-        if k == load_step_index:
-            for p in plants:
-                p.set_config(p.config.with_mass(sc.load_step[1]))
+    samples = steps + 1
+    k = 0
+    while k < samples:
+        end = min(k + NOISE_CHUNK, samples)
+        if load_step_index is not None and k <= load_step_index < end:
+            if k == load_step_index:
+                for i, config in enumerate(configs):
+                    loaded = config.with_mass(sc.load_step[1])
+                    loop.set_mass(i, loaded.mass, loaded.yaw_inertia)
+                load_step_index = None
+            else:
+                end = load_step_index
+        rows = end - k
+        # robot-major, filled in place: each robot's draws are one call on its own generator
+        pose_noise = np.empty((n, rows, 3))
+        for g, out in zip(rngs["pose"], pose_noise):
+            g.standard_normal(out=out)
+        disturbance = None
         if disturbed:
             # contract v1's B50 form, scaled: the same draws as disturbance_b50 (0.2 σ) at the default
-            base = np.array([math.sin(omega_sin * t[k]), math.cos(omega_cos * t[k])])
-            disturbance = amplitude * base + noise_sigma * dist_noise[chunk_row]
-        for i, p in enumerate(plants):
-            sl = slice(i * per_point, (i + 1) * per_point)
-            p.step(np.ascontiguousarray(tau[sl]), ts, np.ascontiguousarray(disturbance[sl]) if disturbed else None)
-        states = np.concatenate([p.states for p in plants]) if len(plants) > 1 else plants[0].states
-    return stream.rows(), n * (steps + 1)
+            t = ref.t[k:end]
+            base = np.stack([np.sin(2 * math.pi * 0.7 * t), np.cos(2 * math.pi * 1.3 * t)], axis=-1)[None, :, :]
+            noise = np.empty((n, rows, 2))
+            for g, out in zip(rngs["disturbance"], noise):
+                g.standard_normal(out=out)
+            disturbance = (amplitude * base + noise_sigma * noise).reshape(-1, 2)
+        loop.run(law, pose_noise.reshape(-1, 3), disturbance, feedforward=feedforward)
+        k = end
+    return metric_rows(loop.metrics()), n * samples
 
 
-__all__ = ["plant_for", "run"]
+__all__ = ["law_of", "plant_for", "run"]

@@ -467,22 +467,57 @@ impl BatchController {
         if let Some(accels) = ref_accels {
             check_rows("ref_accels", accels)?;
         }
-        for i in 0..n {
-            let (torque, filtered, diagnostics) = self.law.compute(
-                self.states[i].filtered,
-                poses[i],
-                velocities[i],
-                ref_poses[i],
-                ref_velocities[i],
-                ref_accels.map(|a| a[i]),
-            );
+        self.advance(poses, velocities, |i| (ref_poses[i], ref_velocities[i], ref_accels.map(|a| a[i])), out);
+        Ok(())
+    }
+
+    /// [`BatchController::step`] for robots that all follow one reference sample (a Monte Carlo batch):
+    /// the same torques, without a copy of the reference per robot.
+    pub fn step_shared(
+        &mut self,
+        poses: &[[f64; 3]],
+        velocities: &[[f64; 2]],
+        ref_pose: [f64; 3],
+        ref_velocity: [f64; 3],
+        ref_accel: Option<[f64; 3]>,
+        out: &mut [[f64; 2]],
+    ) -> Result<(), ParameterError> {
+        let n = self.states.len();
+        for (name, len) in [("poses", poses.len()), ("velocities", velocities.len()), ("out", out.len())] {
+            if len != n {
+                return Err(ParameterError::new(name, format!("has {len} rows, the batch has {n} robots")));
+            }
+        }
+        check_rows("poses", poses)?;
+        check_rows("velocities", velocities)?;
+        require_finite("ref_pose", &ref_pose)?;
+        require_finite("ref_velocity", &ref_velocity)?;
+        if let Some(accel) = &ref_accel {
+            require_finite("ref_accel", accel)?;
+        }
+        self.advance(poses, velocities, |_| (ref_pose, ref_velocity, ref_accel), out);
+        Ok(())
+    }
+
+    /// Steps every robot with checked inputs; `reference(i)` is robot i's (pose, velocity, accel).
+    #[inline(always)]
+    fn advance(
+        &mut self,
+        poses: &[[f64; 3]],
+        velocities: &[[f64; 2]],
+        reference: impl Fn(usize) -> ([f64; 3], [f64; 3], Option<[f64; 3]>),
+        out: &mut [[f64; 2]],
+    ) {
+        for i in 0..self.states.len() {
+            let (ref_pose, ref_velocity, ref_accel) = reference(i);
+            let (torque, filtered, diagnostics) =
+                self.law.compute(self.states[i].filtered, poses[i], velocities[i], ref_pose, ref_velocity, ref_accel);
             let state = &mut self.states[i];
             state.filtered = Some(filtered);
             state.diagnostics = diagnostics;
             state.steps += 1;
             out[i] = torque;
         }
-        Ok(())
     }
 }
 

@@ -6,9 +6,11 @@
 pub mod astar;
 pub mod controller;
 pub mod error;
+pub mod fastmath;
 pub mod fuzzy;
 pub mod model;
 pub mod plant;
+pub mod simulation;
 
 #[cfg(feature = "python")]
 mod python;

@@ -104,9 +104,12 @@ impl RobotModel {
     }
 }
 
-/// Wraps an angle to (−π, π].
+/// Wraps an angle to (−π, π]; an angle already there is returned as it is.
 pub fn wrap_angle(angle: f64) -> f64 {
     use std::f64::consts::PI;
+    if angle > -PI && angle <= PI {
+        return angle;
+    }
     let wrapped = (angle + PI).rem_euclid(2.0 * PI) - PI;
     if wrapped <= -PI {
         wrapped + 2.0 * PI

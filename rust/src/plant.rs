@@ -24,6 +24,9 @@ use nalgebra::{Matrix3, Vector3};
 
 use crate::error::{require_non_negative, require_positive, ParameterError};
 
+mod rolling;
+use rolling::RollingModel;
+
 /// Number of state variables of one robot.
 pub const STATE_LEN: usize = 10;
 
@@ -213,6 +216,8 @@ impl SlipModel {
 pub struct Plant {
     params: PlantParams,
     slip: Option<SlipModel>,
+    /// The rolling model's fast path (`None` with the slip model).
+    rolling: Option<RollingModel>,
     states: Vec<State>,
     /// Forward acceleration of P in the body frame (u̇ − ω w) at the end of the last step, m/s².
     forward_acceleration: Vec<f64>,
@@ -241,7 +246,8 @@ impl Plant {
             .collect::<Vec<_>>();
         let n = states.len();
         let slip = params.traction.map(|_| SlipModel::new(&params));
-        Ok(Self { params, slip, states, forward_acceleration: vec![0.0; n], sliding: vec![[false; 3]; n], time: 0.0 })
+        let rolling = params.traction.is_none().then(|| RollingModel::new(&params));
+        Ok(Self { params, slip, rolling, states, forward_acceleration: vec![0.0; n], sliding: vec![[false; 3]; n], time: 0.0 })
     }
 
     pub fn len(&self) -> usize {
@@ -267,6 +273,7 @@ impl Plant {
             return Err(ParameterError::new("traction", "cannot switch between the rolling and the slip model mid-run"));
         }
         self.slip = params.traction.map(|_| SlipModel::new(&params));
+        self.rolling = params.traction.is_none().then(|| RollingModel::new(&params));
         self.params = params;
         Ok(())
     }
@@ -330,12 +337,22 @@ impl Plant {
         }
         let h = duration / substeps as f64;
         let limit = self.params.torque_limit;
-        for i in 0..n {
+        let applied = |i: usize| {
             let mut tau = [torques[i][0].clamp(-limit, limit), torques[i][1].clamp(-limit, limit)];
             if let Some(d) = disturbance {
                 tau[0] += d[i][0];
                 tau[1] += d[i][1];
             }
+            tau
+        };
+        if let Some(rolling) = &self.rolling {
+            let tau: Vec<[f64; 2]> = (0..n).map(applied).collect();
+            rolling.step(&mut self.states, &tau, &mut self.forward_acceleration, h, substeps);
+            self.time += duration;
+            return Ok(());
+        }
+        for i in 0..n {
+            let tau = applied(i);
             let mut s = self.states[i];
             for _ in 0..substeps {
                 s = self.rk4(&s, tau, h);
@@ -564,6 +581,46 @@ mod tests {
         assert!(plant.sliding()[0][0] && plant.sliding()[0][1]);
         // friction-limited acceleration: μ N / m per wheel pair, less rolling resistance
         assert!(ground <= 0.2 * 0.05 * 0.8 * 9.81 + 1e-9);
+    }
+
+    #[test]
+    fn rolling_fast_path_equals_the_generic_rk4() {
+        // 9 robots: a full group of lanes without lateral velocity (one spins fast enough for the sin_cos
+        // fallback), and a partial group with one
+        let params = PlantParams { wheel_inertia: 0.002, ..PlantParams::default() };
+        let poses: Vec<[f64; 3]> = (0..9).map(|i| [0.3 * i as f64, -0.2 * i as f64, 0.9 * i as f64 - 3.0]).collect();
+        let mut fast = Plant::new(params, &poses).unwrap();
+        let mut states = fast.states().to_vec();
+        for (i, s) in states.iter_mut().enumerate() {
+            s[3] = 0.25 * i as f64 - 0.8;
+            s[5] = if i == 6 { 150.0 } else { 0.7 - 0.2 * i as f64 };
+            s[4] = if i == 8 { 0.01 } else { 0.0 };
+            s[8] = (s[3] + 0.3 * s[5]) / 0.06;
+            s[9] = (s[3] - 0.3 * s[5]) / 0.06;
+        }
+        fast.set_states(&states).unwrap();
+        let generic = fast.clone();
+        let mut generic_states = states.clone();
+        for k in 0..300 {
+            let t = k as f64 * 1e-3;
+            let tau: Vec<[f64; 2]> = (0..9).map(|i| [4.0 * (3.0 * t + i as f64).sin(), 12.0 * (2.0 * t - i as f64).cos()]).collect();
+            fast.step(&tau, None, 1e-3, 10).unwrap();
+            for (i, s) in generic_states.iter_mut().enumerate() {
+                let limit = params.torque_limit;
+                let clipped = [tau[i][0].clamp(-limit, limit), tau[i][1].clamp(-limit, limit)];
+                for _ in 0..10 {
+                    *s = generic.rk4(s, clipped, 1e-4);
+                }
+                let (ds, _) = generic.derivative(s, clipped);
+                let accel = ds[3] - s[5] * s[4];
+                assert!((fast.forward_acceleration()[i] - accel).abs() <= 1e-10 * (1.0 + accel.abs()), "robot {i}");
+            }
+        }
+        for (a, b) in fast.states().iter().zip(&generic_states) {
+            for j in 0..STATE_LEN {
+                assert!((a[j] - b[j]).abs() <= 1e-12 * (1.0 + b[j].abs()), "state {j}: {a:?} vs {b:?}");
+            }
+        }
     }
 
     #[test]

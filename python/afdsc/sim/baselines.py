@@ -143,6 +143,10 @@ class CoreTracker(Tracker):
             kwargs["c3"] = gains["c3"]
         self._controller = afdsc.BatchController(n, **kwargs)
 
+    @property
+    def batch_controller(self) -> "afdsc.BatchController":
+        return self._controller
+
     def step(self, pose, velocity, ref_pose, ref_velocity, ref_accel, ref_unicycle, ref_unicycle_rate):
         return self._controller.step(pose, velocity, ref_pose, ref_velocity, ref_accel if self.feedforward else None)
 

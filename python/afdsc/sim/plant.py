@@ -148,6 +148,11 @@ class Plant:
     def __len__(self) -> int:
         return len(self._core)
 
+    @property
+    def core(self) -> "_core.Plant":
+        """The core's plant object (what ``afdsc._core.ClosedLoop`` takes)."""
+        return self._core
+
     def step(self, torques: np.ndarray, duration: float, disturbance: Optional[np.ndarray] = None) -> None:
         self._core.step(torques, duration, disturbance, self.substep)
 

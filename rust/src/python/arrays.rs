@@ -1,7 +1,7 @@
 //! Conversions between Python values and the fixed-size arrays of the core. A NumPy float64 array is
 //! read in place; anything else array-like goes through `numpy.asarray` once.
 
-use numpy::{PyArray1, PyArray2, PyArrayMethods, PyReadonlyArray2, PyUntypedArrayMethods};
+use numpy::{IntoPyArray, PyArray1, PyArray2, PyArrayMethods, PyReadonlyArray2, PyUntypedArrayMethods};
 use pyo3::prelude::*;
 use pyo3::types::{PyFloat, PyInt};
 
@@ -37,6 +37,25 @@ pub fn per_axis(name: &str, value: &Bound<'_, PyAny>) -> PyResult<[f64; 3]> {
 
 /// A C-contiguous float64 (N, K) array; converts other array-likes once.
 pub fn matrix<'py>(name: &str, value: &Bound<'py, PyAny>, rows: usize, cols: usize) -> PyResult<PyReadonlyArray2<'py, f64>> {
+    let array = float_array2(name, value, cols)?;
+    let shape = array.shape();
+    if shape != [rows, cols] {
+        return Err(ParameterError::new(name, format!("expected shape ({rows}, {cols}), got {shape:?}")).into());
+    }
+    Ok(array.readonly())
+}
+
+/// A C-contiguous float64 array of any number of rows of `cols` values; converts other array-likes once.
+pub fn table<'py>(name: &str, value: &Bound<'py, PyAny>, cols: usize) -> PyResult<PyReadonlyArray2<'py, f64>> {
+    let array = float_array2(name, value, cols)?;
+    let shape = array.shape();
+    if shape[1] != cols {
+        return Err(ParameterError::new(name, format!("expected {cols} columns, got shape {shape:?}")).into());
+    }
+    Ok(array.readonly())
+}
+
+fn float_array2<'py>(name: &str, value: &Bound<'py, PyAny>, cols: usize) -> PyResult<Bound<'py, PyArray2<f64>>> {
     let py = value.py();
     let array = match value.cast::<PyArray2<f64>>() {
         Ok(a) if a.is_c_contiguous() => a.clone(),
@@ -45,16 +64,18 @@ pub fn matrix<'py>(name: &str, value: &Bound<'py, PyAny>, rows: usize, cols: usi
             let converted = numpy
                 .call_method1("ascontiguousarray", (value, "float64"))
                 .map_err(|_| ParameterError::new(name, "expected a numeric array"))?;
-            converted.cast_into::<PyArray2<f64>>().map_err(|_| {
-                ParameterError::new(name, format!("expected a 2-D array of shape ({rows}, {cols})"))
-            })?
+            converted
+                .cast_into::<PyArray2<f64>>()
+                .map_err(|_| ParameterError::new(name, format!("expected a 2-D array of shape (rows, {cols})")))?
         }
     };
-    let shape = array.shape();
-    if shape != [rows, cols] {
-        return Err(ParameterError::new(name, format!("expected shape ({rows}, {cols}), got {shape:?}")).into());
-    }
-    Ok(array.readonly())
+    Ok(array)
+}
+
+/// A new (N, cols) float64 array from row-major values.
+pub fn array2<'py>(py: Python<'py>, flat: Vec<f64>, cols: usize) -> Bound<'py, PyArray2<f64>> {
+    let n = flat.len() / cols;
+    numpy::ndarray::Array2::from_shape_vec((n, cols), flat).expect("rows x cols").into_pyarray(py)
 }
 
 /// Rows of a contiguous (N, K) array seen as fixed-size arrays, without copying.

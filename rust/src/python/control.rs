@@ -373,7 +373,7 @@ fn diagnostic_vectors(d: &Diagnostics) -> [(&'static str, &[f64]); 7] {
 /// N independent AFDSC controllers with one configuration, stepped in one call with the GIL released.
 #[pyclass(module = "afdsc", skip_from_py_object)]
 pub struct BatchController {
-    inner: controller::BatchController,
+    pub(super) inner: controller::BatchController,
 }
 
 #[pymethods]

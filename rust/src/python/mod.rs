@@ -10,6 +10,7 @@ mod arrays;
 mod control;
 mod planning;
 mod plant;
+mod simulation;
 
 pyo3::create_exception!(afdsc, NoPathError, PyRuntimeError, "No path joins the start to the goal on this grid.");
 pyo3::create_exception!(
@@ -43,6 +44,7 @@ fn core_module(m: &Bound<'_, PyModule>) -> PyResult<()> {
     control::register(m)?;
     plant::register(m)?;
     planning::register(m)?;
+    simulation::register(m)?;
     m.add("NoPathError", m.py().get_type::<NoPathError>())?;
     m.add("ExpansionLimitError", m.py().get_type::<ExpansionLimitError>())?;
     Ok(())

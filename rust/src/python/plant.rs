@@ -4,7 +4,7 @@
 use numpy::{IntoPyArray, PyArray1, PyArray2};
 use pyo3::prelude::*;
 
-use super::arrays::{matrix, rows};
+use super::arrays::{array2, matrix, rows};
 use crate::error::ParameterError;
 use crate::plant::{self, FrictionPatch, PlantParams, Traction, STATE_LEN};
 
@@ -16,12 +16,15 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
 /// N simulated robots with one parameter set, integrated by RK4 with zero-order-held wheel torques.
 #[pyclass(module = "afdsc", skip_from_py_object)]
 pub struct Plant {
-    inner: plant::Plant,
+    pub(super) inner: plant::Plant,
 }
 
-fn array2<'py>(py: Python<'py>, flat: Vec<f64>, cols: usize) -> Bound<'py, PyArray2<f64>> {
-    let n = flat.len() / cols;
-    numpy::ndarray::Array2::from_shape_vec((n, cols), flat).expect("rows x cols").into_pyarray(py)
+/// RK4 substeps of at most `substep` s in `duration` s.
+pub(super) fn substeps(duration: f64, substep: f64) -> Result<usize, ParameterError> {
+    if !(substep.is_finite() && substep > 0.0) {
+        return Err(ParameterError::new("substep", format!("must be finite and > 0, got {substep}")));
+    }
+    Ok(((duration / substep) - 1e-9).ceil().max(1.0) as usize)
 }
 
 #[pymethods]
@@ -107,13 +110,10 @@ impl Plant {
         disturbance: Option<&Bound<'_, PyAny>>,
         substep: f64,
     ) -> PyResult<()> {
-        if !(substep.is_finite() && substep > 0.0) {
-            return Err(ParameterError::new("substep", format!("must be finite and > 0, got {substep}")).into());
-        }
+        let substeps = substeps(duration, substep)?;
         let n = self.inner.len();
         let torques = matrix("torques", torques, n, 2)?;
         let disturbance = disturbance.map(|d| matrix("disturbance", d, n, 2)).transpose()?;
-        let substeps = ((duration / substep) - 1e-9).ceil().max(1.0) as usize;
         let t = rows::<2>(&torques);
         let d = disturbance.as_ref().map(rows::<2>);
         let inner = &mut self.inner;

@@ -1,0 +1,614 @@
+//! Contract v1's sampled-data closed loop (spec section 4) for many robots at once, with its metrics
+//! streamed: per control period, measure (true pose of C + the given noise; encoder counts differenced
+//! over Ts) → the tracking law → the plant holds the torques for Ts (RK4 substeps). Campaigns run tens of
+//! thousands of 20 s runs through this loop, so it keeps no trajectory and makes no call per robot into
+//! anything but the law.
+//!
+//! The law is a [`TrackingLaw`]: [`CoreLaw`] (the AFDSC / DSC [`BatchController`]) or any other batch law
+//! (the Python binding wraps a Python tracker as one). Noise and disturbances are inputs, drawn by the
+//! caller from its seeded generators, so that a run's numbers are those of the seed whoever steps it.
+//!
+//! ```
+//! use afdsc::controller::{BatchController, ControllerConfig};
+//! use afdsc::plant::{Plant, PlantParams};
+//! use afdsc::simulation::{ClosedLoop, CoreLaw, LoopConfig, ReferenceSample};
+//! // two robots holding still at the origin for 10 ms
+//! let plant = Plant::new(PlantParams::default(), &[[0.0, 0.0, 0.0]; 2]).unwrap();
+//! let reference = vec![ReferenceSample::default(); 11];
+//! let times: Vec<f64> = (0..11).map(|k| k as f64 * 1e-3).collect();
+//! let config = LoopConfig { window: (0.0, 0.01), ..LoopConfig::default() };
+//! let mut sim = ClosedLoop::new(config, vec![plant], reference, times).unwrap();
+//! let mut controller = BatchController::new(2, ControllerConfig::default()).unwrap();
+//! let mut law = CoreLaw::new(&mut controller, false);
+//! sim.run(&mut law, &[[0.0; 3]; 22], None).unwrap();
+//! let metrics = sim.metrics().summary().unwrap();
+//! assert_eq!(metrics[0].max_error, [0.0; 3]);
+//! ```
+
+use std::f64::consts::PI;
+
+use crate::controller::BatchController;
+use crate::error::{require_non_negative, require_positive, ParameterError};
+use crate::fastmath;
+use crate::model::wrap_angle;
+use crate::plant::{Plant, State};
+
+/// The reference of one control period, shared by every robot of the loop.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct ReferenceSample {
+    pub pose: [f64; 3],
+    pub velocity: [f64; 3],
+    pub accel: [f64; 3],
+}
+
+/// A batch tracking law: torques for every robot from what the sensors gave this period.
+pub trait TrackingLaw {
+    type Error: From<ParameterError>;
+
+    /// `period` is the index of the control period since the start of the run.
+    fn torques(
+        &mut self,
+        period: usize,
+        reference: &ReferenceSample,
+        measured_pose: &[[f64; 3]],
+        measured_velocity: &[[f64; 2]],
+        out: &mut [[f64; 2]],
+    ) -> Result<(), Self::Error>;
+}
+
+/// AFDSC or DSC: the core's [`BatchController`]; `feedforward` hands it q̈_d (the exact feedforward).
+#[derive(Debug)]
+pub struct CoreLaw<'a> {
+    pub controller: &'a mut BatchController,
+    pub feedforward: bool,
+}
+
+impl<'a> CoreLaw<'a> {
+    pub fn new(controller: &'a mut BatchController, feedforward: bool) -> Self {
+        Self { controller, feedforward }
+    }
+}
+
+impl TrackingLaw for CoreLaw<'_> {
+    type Error = ParameterError;
+
+    fn torques(
+        &mut self,
+        _period: usize,
+        reference: &ReferenceSample,
+        measured_pose: &[[f64; 3]],
+        measured_velocity: &[[f64; 2]],
+        out: &mut [[f64; 2]],
+    ) -> Result<(), ParameterError> {
+        let accel = self.feedforward.then_some(reference.accel);
+        self.controller.step_shared(measured_pose, measured_velocity, reference.pose, reference.velocity, accel, out)
+    }
+}
+
+/// What the loop's sensors and metrics are, besides the plant and the law.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LoopConfig {
+    /// Control period Ts, s.
+    pub ts: f64,
+    /// RK4 substeps of the plant per period (contract v1: Ts / 0.1 ms = 10).
+    pub substeps: usize,
+    /// Encoder ticks per wheel revolution.
+    pub encoder_ticks: f64,
+    /// σ of the pose measurement noise [x, y, θ] (m, m, rad): `pose_noise` rows are scaled by it.
+    pub pose_noise_sigma: [f64; 3],
+    /// Wheel radius and half track the odometry believes (contract v1: the nominal ones), m.
+    pub wheel_radius: f64,
+    pub half_track: f64,
+    /// Metric window [start, end], s.
+    pub window: (f64, f64),
+    /// Settling: ‖(e_x, e_y)‖ below this radius to the end, m.
+    pub settle_radius: f64,
+    /// A run whose ‖(e_x, e_y)‖ ever exceeds this (m), or turns non-finite, is marked diverged.
+    pub diverged_error: f64,
+}
+
+impl Default for LoopConfig {
+    /// Contract v1.
+    fn default() -> Self {
+        Self {
+            ts: 1e-3,
+            substeps: 10,
+            encoder_ticks: 12000.0,
+            pose_noise_sigma: [0.5e-3, 0.5e-3, 0.5e-3],
+            wheel_radius: 0.06,
+            half_track: 0.3,
+            window: (2.0, 20.0),
+            settle_radius: 0.01,
+            diverged_error: 1.0,
+        }
+    }
+}
+
+impl LoopConfig {
+    pub fn validate(&self) -> Result<(), ParameterError> {
+        require_positive("ts", self.ts)?;
+        if self.substeps == 0 {
+            return Err(ParameterError::new("substeps", "must be at least 1"));
+        }
+        require_positive("encoder_ticks", self.encoder_ticks)?;
+        for (axis, sigma) in ["pose_noise_sigma[x]", "pose_noise_sigma[y]", "pose_noise_sigma[theta]"].iter().zip(self.pose_noise_sigma) {
+            require_non_negative(axis, sigma)?;
+        }
+        require_positive("wheel_radius", self.wheel_radius)?;
+        require_positive("half_track", self.half_track)?;
+        require_non_negative("window[0]", self.window.0)?;
+        if self.window.1.is_nan() || self.window.1 <= self.window.0 {
+            return Err(ParameterError::new("window", format!("end must exceed start, got {:?}", self.window)));
+        }
+        require_positive("settle_radius", self.settle_radius)?;
+        require_positive("diverged_error", self.diverged_error)?;
+        Ok(())
+    }
+}
+
+/// Contract v1's metrics of one run.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RunMetrics {
+    /// max |e| over the window, per axis (x, y, θ).
+    pub max_error: [f64; 3],
+    pub rms_error: [f64; 3],
+    /// First t after which ‖(e_x, e_y)‖ stays inside the settle radius to the end (counted from t = 0);
+    /// `None` when it is outside at the end.
+    pub settling_time: Option<f64>,
+    /// Peak |τ| over the window, N·m.
+    pub peak_torque: f64,
+    /// ∫ ‖τ‖² dt over the window.
+    pub effort: f64,
+    /// Mean |Δτ| per period over the window (both wheels).
+    pub chattering: f64,
+    pub diverged: bool,
+}
+
+/// Contract v1's metrics for N robots, updated once per control period; no trajectory is kept.
+#[derive(Debug, Clone)]
+pub struct StreamingMetrics {
+    window: (f64, f64),
+    dt: f64,
+    settle_radius: f64,
+    diverged_error: f64,
+    max_abs: Vec<[f64; 3]>,
+    sum_sq: Vec<[f64; 3]>,
+    count: usize,
+    peak_torque: Vec<f64>,
+    effort: Vec<f64>,
+    delta_sum: Vec<f64>,
+    delta_count: usize,
+    previous_torque: Option<Vec<[f64; 2]>>,
+    /// Time of the sample AFTER the last one outside the settle radius.
+    last_outside_time: Vec<f64>,
+    outside_at_end: Vec<bool>,
+    finite: Vec<bool>,
+    /// Largest ‖(e_x, e_y)‖², m².
+    worst_sq: Vec<f64>,
+}
+
+impl StreamingMetrics {
+    pub fn new(n: usize, config: &LoopConfig) -> Self {
+        Self {
+            window: config.window,
+            dt: config.ts,
+            settle_radius: config.settle_radius,
+            diverged_error: config.diverged_error,
+            max_abs: vec![[0.0; 3]; n],
+            sum_sq: vec![[0.0; 3]; n],
+            count: 0,
+            peak_torque: vec![0.0; n],
+            effort: vec![0.0; n],
+            delta_sum: vec![0.0; n],
+            delta_count: 0,
+            previous_torque: None,
+            last_outside_time: vec![f64::NEG_INFINITY; n],
+            outside_at_end: vec![false; n],
+            finite: vec![true; n],
+            worst_sq: vec![0.0; n],
+        }
+    }
+
+    /// Number of runs.
+    pub fn len(&self) -> usize {
+        self.max_abs.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.max_abs.is_empty()
+    }
+
+    /// Sample at time `t` (the next sample is at `next_t`): `errors` true pose minus reference (heading
+    /// wrapped), `torques` the torques applied over [t, next_t) after saturation.
+    ///
+    /// # Panics
+    /// When `errors` or `torques` do not have one row per run.
+    pub fn update(&mut self, t: f64, next_t: f64, errors: &[[f64; 3]], torques: &[[f64; 2]]) {
+        assert!(errors.len() == self.len() && torques.len() == self.len(), "one row per run");
+        let in_window = self.window.0 - 1e-9 <= t && t <= self.window.1 + 1e-9;
+        for (i, error) in errors.iter().enumerate() {
+            let finite = error.iter().all(|e| e.is_finite());
+            self.finite[i] &= finite;
+            let error = if finite { *error } else { [f64::INFINITY; 3] };
+            // squared distances: the comparisons are those of ‖(e_x, e_y)‖, without a hypot call per robot
+            let distance_sq = error[0] * error[0] + error[1] * error[1];
+            let outside = distance_sq >= self.settle_radius * self.settle_radius;
+            if outside {
+                self.last_outside_time[i] = next_t;
+            }
+            self.outside_at_end[i] = outside;
+            self.worst_sq[i] = self.worst_sq[i].max(distance_sq);
+            if in_window {
+                let tau = torques[i];
+                for ((max_abs, sum_sq), e) in self.max_abs[i].iter_mut().zip(&mut self.sum_sq[i]).zip(error) {
+                    *max_abs = max_abs.max(e.abs());
+                    *sum_sq += e * e;
+                }
+                self.peak_torque[i] = self.peak_torque[i].max(tau[0].abs().max(tau[1].abs()));
+                self.effort[i] += (tau[0] * tau[0] + tau[1] * tau[1]) * self.dt;
+                if let Some(previous) = &self.previous_torque {
+                    let p = previous[i];
+                    self.delta_sum[i] += ((tau[0] - p[0]).abs() + (tau[1] - p[1]).abs()) / 2.0;
+                }
+            }
+        }
+        if in_window {
+            self.count += 1;
+            if self.previous_torque.is_some() {
+                self.delta_count += 1;
+            }
+            match &mut self.previous_torque {
+                Some(previous) => previous.copy_from_slice(torques),
+                None => self.previous_torque = Some(torques.to_vec()),
+            }
+        }
+    }
+
+    /// The metrics of every robot; an error when the window held fewer than 2 samples.
+    pub fn summary(&self) -> Result<Vec<RunMetrics>, ParameterError> {
+        if self.count < 2 {
+            return Err(ParameterError::new(
+                "window",
+                format!("fewer than 2 samples in [{}, {}] s", self.window.0, self.window.1),
+            ));
+        }
+        let count = self.count as f64;
+        let deltas = self.delta_count.max(1) as f64;
+        Ok((0..self.max_abs.len())
+            .map(|i| {
+                let settled = self.finite[i] && !self.outside_at_end[i];
+                RunMetrics {
+                    max_error: self.max_abs[i],
+                    rms_error: std::array::from_fn(|a| (self.sum_sq[i][a] / count).sqrt()),
+                    settling_time: settled.then(|| self.last_outside_time[i].max(0.0)),
+                    peak_torque: self.peak_torque[i],
+                    effort: self.effort[i],
+                    chattering: self.delta_sum[i] / deltas,
+                    diverged: !self.finite[i] || self.worst_sq[i] > self.diverged_error * self.diverged_error,
+                }
+            })
+            .collect())
+    }
+}
+
+/// N robots (the plants' robots, in order) under one law, run period by period.
+#[derive(Debug, Clone)]
+pub struct ClosedLoop {
+    config: LoopConfig,
+    plants: Vec<Plant>,
+    reference: Vec<ReferenceSample>,
+    times: Vec<f64>,
+    period: usize,
+    counts: Vec<[f64; 2]>,
+    metrics: StreamingMetrics,
+    true_pose: Vec<[f64; 3]>,
+    measured_pose: Vec<[f64; 3]>,
+    measured_velocity: Vec<[f64; 2]>,
+    new_counts: Vec<[f64; 2]>,
+    torques: Vec<[f64; 2]>,
+    applied: Vec<[f64; 2]>,
+    errors: Vec<[f64; 3]>,
+    period_disturbance: Vec<[f64; 2]>,
+}
+
+impl ClosedLoop {
+    /// `reference[k]` and `times[k]` are sample k of the run (K + 1 samples for K periods of plant motion).
+    pub fn new(config: LoopConfig, plants: Vec<Plant>, reference: Vec<ReferenceSample>, times: Vec<f64>) -> Result<Self, ParameterError> {
+        config.validate()?;
+        if plants.is_empty() {
+            return Err(ParameterError::new("plants", "need at least one plant"));
+        }
+        if reference.len() != times.len() {
+            return Err(ParameterError::new("times", format!("has {} samples, the reference {}", times.len(), reference.len())));
+        }
+        if times.is_empty() {
+            return Err(ParameterError::new("times", "need at least one sample"));
+        }
+        if let Some(k) = times.windows(2).position(|w| w[1].is_nan() || w[1] <= w[0]) {
+            return Err(ParameterError::new("times", format!("must increase, sample {} does not", k + 1)));
+        }
+        if let Some(k) = reference.iter().position(|r| r.pose.iter().chain(&r.velocity).chain(&r.accel).any(|x| !x.is_finite())) {
+            return Err(ParameterError::new("reference", format!("sample {k} is not finite")));
+        }
+        let limit = plants[0].params().torque_limit;
+        if plants.iter().any(|p| p.params().torque_limit != limit) {
+            return Err(ParameterError::new("plants", "every plant of a loop needs the same torque limit"));
+        }
+        let n: usize = plants.iter().map(Plant::len).sum();
+        let mut counts = Vec::with_capacity(n);
+        for plant in &plants {
+            counts.extend(plant.states().iter().map(|s| encoder_counts(s, config.encoder_ticks)));
+        }
+        Ok(Self {
+            metrics: StreamingMetrics::new(n, &config),
+            config,
+            plants,
+            reference,
+            times,
+            period: 0,
+            counts,
+            true_pose: vec![[0.0; 3]; n],
+            measured_pose: vec![[0.0; 3]; n],
+            measured_velocity: vec![[0.0; 2]; n],
+            new_counts: vec![[0.0; 2]; n],
+            torques: vec![[0.0; 2]; n],
+            applied: vec![[0.0; 2]; n],
+            errors: vec![[0.0; 3]; n],
+            period_disturbance: vec![[0.0; 2]; n],
+        })
+    }
+
+    /// Number of robots.
+    pub fn len(&self) -> usize {
+        self.counts.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.counts.is_empty()
+    }
+
+    /// Index of the next sample to run.
+    pub fn period(&self) -> usize {
+        self.period
+    }
+
+    /// Samples not run yet.
+    pub fn remaining(&self) -> usize {
+        self.times.len() - self.period
+    }
+
+    pub fn plants(&self) -> &[Plant] {
+        &self.plants
+    }
+
+    /// The plants, e.g. to put a load on mid-run.
+    pub fn plants_mut(&mut self) -> &mut [Plant] {
+        &mut self.plants
+    }
+
+    pub fn metrics(&self) -> &StreamingMetrics {
+        &self.metrics
+    }
+
+    /// Runs the next S = `pose_noise.len() / N` samples. `pose_noise` is robot-major (rows i·S .. i·S + S
+    /// are robot i's), in units of [`LoopConfig::pose_noise_sigma`] (standard normal draws, say);
+    /// `disturbance` likewise, wheel torques (N·m) added to the law's over each period. The plant does
+    /// not move after the run's last sample. Inputs are checked first; an error from the law stops the run
+    /// at the start of that sample, with the loop as it was before it.
+    pub fn run<L: TrackingLaw>(&mut self, law: &mut L, pose_noise: &[[f64; 3]], disturbance: Option<&[[f64; 2]]>) -> Result<(), L::Error> {
+        let n = self.len();
+        if !pose_noise.len().is_multiple_of(n) {
+            return Err(ParameterError::new("pose_noise", format!("has {} rows, not a multiple of the {n} robots", pose_noise.len())).into());
+        }
+        let samples = pose_noise.len() / n;
+        if samples > self.remaining() {
+            return Err(ParameterError::new("pose_noise", format!("has {samples} samples, {} remain", self.remaining())).into());
+        }
+        if let Some(d) = disturbance {
+            if d.len() != pose_noise.len() {
+                return Err(ParameterError::new("disturbance", format!("has {} rows, pose_noise {}", d.len(), pose_noise.len())).into());
+            }
+            if let Some(i) = d.iter().position(|r| !(r[0].is_finite() && r[1].is_finite())) {
+                return Err(ParameterError::new("disturbance", format!("row {i} is not finite")).into());
+            }
+        }
+        if let Some(i) = pose_noise.iter().position(|r| r.iter().any(|x| !x.is_finite())) {
+            return Err(ParameterError::new("pose_noise", format!("row {i} is not finite")).into());
+        }
+        for j in 0..samples {
+            self.sample(law, pose_noise, disturbance, samples, j)?;
+        }
+        Ok(())
+    }
+
+    /// Sample j of a run of `samples` (robot-major inputs, see [`ClosedLoop::run`]).
+    fn sample<L: TrackingLaw>(
+        &mut self,
+        law: &mut L,
+        noise: &[[f64; 3]],
+        disturbance: Option<&[[f64; 2]]>,
+        samples: usize,
+        j: usize,
+    ) -> Result<(), L::Error> {
+        let k = self.period;
+        let reference = self.reference[k];
+        let ts = self.config.ts;
+        let speed_per_tick = 2.0 * PI / self.config.encoder_ticks / ts;
+        let (r, l) = (self.config.wheel_radius, self.config.half_track);
+        let mut start = 0;
+        for plant in &self.plants {
+            let rows = start..start + plant.len();
+            pose_of_c(plant.states(), plant.params().offset, &mut self.true_pose[rows.clone()]);
+            for (s, counts) in plant.states().iter().zip(&mut self.new_counts[rows]) {
+                *counts = encoder_counts(s, self.config.encoder_ticks);
+            }
+            start += plant.len();
+        }
+        let sigma = self.config.pose_noise_sigma;
+        for i in 0..self.len() {
+            let noise = noise[i * samples + j];
+            self.measured_pose[i] = std::array::from_fn(|a| self.true_pose[i][a] + sigma[a] * noise[a]);
+            let right = (self.new_counts[i][0] - self.counts[i][0]) * speed_per_tick;
+            let left = (self.new_counts[i][1] - self.counts[i][1]) * speed_per_tick;
+            self.measured_velocity[i] = [r * (right + left) / 2.0, r * (right - left) / (2.0 * l)];
+        }
+        law.torques(k, &reference, &self.measured_pose, &self.measured_velocity, &mut self.torques)?;
+        self.counts.copy_from_slice(&self.new_counts);
+        let limit = self.plants[0].params().torque_limit;
+        for ((tau, applied), (error, pose)) in
+            self.torques.iter_mut().zip(&mut self.applied).zip(self.errors.iter_mut().zip(&self.true_pose))
+        {
+            // a law that blows up gives NaN/inf; the actuator still applies a finite torque
+            *tau = tau.map(|t| if t.is_nan() { 0.0 } else { t.clamp(f64::MIN, f64::MAX) });
+            *applied = tau.map(|t| t.clamp(-limit, limit));
+            *error = [pose[0] - reference.pose[0], pose[1] - reference.pose[1], wrap_angle(pose[2] - reference.pose[2])];
+        }
+        let last = k + 1 == self.times.len();
+        let next_t = if last { self.times[k] + ts } else { self.times[k + 1] };
+        self.metrics.update(self.times[k], next_t, &self.errors, &self.applied);
+        if !last {
+            if let Some(d) = disturbance {
+                for (i, row) in self.period_disturbance.iter_mut().enumerate() {
+                    *row = d[i * samples + j];
+                }
+            }
+            let mut start = 0;
+            for plant in &mut self.plants {
+                let rows = start..start + plant.len();
+                let d = disturbance.map(|_| &self.period_disturbance[rows.clone()]);
+                plant.step(&self.torques[rows], d, ts, self.config.substeps)?;
+                start += plant.len();
+            }
+        }
+        self.period += 1;
+        Ok(())
+    }
+}
+
+/// Poses of point C (a ahead of the axle midpoint) from plant states.
+fn pose_of_c(states: &[State], offset: f64, out: &mut [[f64; 3]]) {
+    for (s, pose) in states.iter().zip(out.iter_mut()) {
+        let (sin, cos) = fastmath::sin_cos(s[2]);
+        *pose = [s[0] + offset * cos, s[1] + offset * sin, s[2]];
+    }
+    for (s, pose) in states.iter().zip(out.iter_mut()) {
+        if s[2].is_nan() || s[2].abs() >= fastmath::SIN_COS_RANGE {
+            let (sin, cos) = s[2].sin_cos();
+            *pose = [s[0] + offset * cos, s[1] + offset * sin, s[2]];
+        }
+    }
+}
+
+/// Cumulative encoder counts [right, left] of a plant state's wheel angles, down to whole ticks.
+fn encoder_counts(s: &State, ticks: f64) -> [f64; 2] {
+    let per_radian = ticks / (2.0 * PI);
+    [fastmath::floor(s[6] * per_radian), fastmath::floor(s[7] * per_radian)]
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::controller::ControllerConfig;
+    use crate::plant::PlantParams;
+
+    fn circle(samples: usize) -> (Vec<ReferenceSample>, Vec<f64>) {
+        // point C on the unit circle; the heading that a C ahead of the axle can follow (spec section 3)
+        let omega = 2.0 * PI / 5.0;
+        let lead = (0.05f64).asin();
+        let times: Vec<f64> = (0..samples).map(|k| k as f64 * 1e-3).collect();
+        let reference = times
+            .iter()
+            .map(|&t| {
+                let (s, c) = (omega * t).sin_cos();
+                ReferenceSample {
+                    pose: [c, s, omega * t + PI / 2.0 - lead],
+                    velocity: [-omega * s, omega * c, omega],
+                    accel: [-omega * omega * c, -omega * omega * s, 0.0],
+                }
+            })
+            .collect();
+        (reference, times)
+    }
+
+    fn loop_for(robots: usize, samples: usize) -> ClosedLoop {
+        let (reference, times) = circle(samples);
+        let start = reference[0].pose;
+        let plant = Plant::new(PlantParams::default(), &vec![[start[0] + 0.02, start[1], start[2]]; robots]).unwrap();
+        let config = LoopConfig { window: (0.5, 1.0), ..LoopConfig::default() };
+        ClosedLoop::new(config, vec![plant], reference, times).unwrap()
+    }
+
+    #[test]
+    fn the_tracker_closes_the_loop_and_settles() {
+        let mut sim = loop_for(3, 1001);
+        let mut controller = BatchController::new(3, ControllerConfig::default()).unwrap();
+        let mut law = CoreLaw::new(&mut controller, true);
+        sim.run(&mut law, &vec![[0.0; 3]; 3 * 1001], None).unwrap();
+        assert_eq!(sim.remaining(), 0);
+        let metrics = sim.metrics().summary().unwrap();
+        for m in &metrics {
+            assert!(m.max_error.iter().all(|e| *e < 2e-3), "{m:?}");
+            assert!(m.settling_time.is_some_and(|t| t < 0.5), "{m:?}");
+            assert!(!m.diverged && m.peak_torque <= 10.0);
+        }
+    }
+
+    #[test]
+    fn chunks_give_the_same_run_as_one_call() {
+        // robot-major noise of samples `range` for 2 robots
+        let noise = |range: std::ops::Range<usize>| -> Vec<[f64; 3]> {
+            (0..2).flat_map(|i| range.clone().map(move |k| [((i * 701 + k) as f64).sin(), 0.0, ((i * 701 + k) as f64).cos()])).collect()
+        };
+        let mut controller = BatchController::new(2, ControllerConfig::default()).unwrap();
+        let mut same = controller.clone();
+        let mut whole = loop_for(2, 701);
+        whole.run(&mut CoreLaw::new(&mut controller, false), &noise(0..701), None).unwrap();
+        let mut split = loop_for(2, 701);
+        let mut law = CoreLaw::new(&mut same, false);
+        split.run(&mut law, &noise(0..100), None).unwrap();
+        split.run(&mut law, &noise(100..701), None).unwrap();
+        assert_eq!(whole.metrics().summary().unwrap(), split.metrics().summary().unwrap());
+        assert_eq!(whole.plants()[0].states(), split.plants()[0].states());
+    }
+
+    #[test]
+    fn bad_inputs_are_rejected_before_anything_moves() {
+        let mut sim = loop_for(2, 11);
+        let mut controller = BatchController::new(2, ControllerConfig::default()).unwrap();
+        let mut law = CoreLaw::new(&mut controller, false);
+        assert_eq!(sim.run(&mut law, &[[0.0; 3]; 3], None).unwrap_err().argument, "pose_noise");
+        assert_eq!(sim.run(&mut law, &[[0.0; 3]; 24], None).unwrap_err().argument, "pose_noise");
+        assert_eq!(sim.run(&mut law, &[[0.0; 3]; 4], Some(&[[0.0; 2]; 2])).unwrap_err().argument, "disturbance");
+        assert_eq!(sim.run(&mut law, &[[f64::NAN, 0.0, 0.0]; 4], None).unwrap_err().argument, "pose_noise");
+        let mut three = BatchController::new(3, ControllerConfig::default()).unwrap();
+        let mut wrong = CoreLaw::new(&mut three, false);
+        assert_eq!(sim.run(&mut wrong, &[[0.0; 3]; 4], None).unwrap_err().argument, "poses");
+        assert_eq!(sim.period(), 0);
+        assert_eq!(sim.plants()[0].time(), 0.0);
+        let bad = LoopConfig { window: (2.0, 1.0), ..LoopConfig::default() };
+        let (reference, times) = circle(3);
+        let plant = Plant::new(PlantParams::default(), &[[0.0; 3]]).unwrap();
+        assert_eq!(ClosedLoop::new(bad, vec![plant], reference, times).unwrap_err().argument, "window");
+    }
+
+    #[test]
+    fn metrics_follow_their_definitions() {
+        let config = LoopConfig { ts: 1.0, window: (1.0, 3.0), settle_radius: 0.5, ..LoopConfig::default() };
+        let mut m = StreamingMetrics::new(1, &config);
+        let errors = [[1.0, 0.0, -0.2], [0.3, 0.0, 0.1], [-0.6, 0.0, 0.0], [0.1, 0.0, 0.0]];
+        let torques = [[1.0, -1.0], [2.0, 0.0], [-3.0, 1.0], [0.0, 0.0]];
+        for (k, (e, tau)) in errors.iter().zip(&torques).enumerate() {
+            m.update(k as f64, k as f64 + 1.0, &[*e], &[*tau]);
+        }
+        let s = m.summary().unwrap()[0];
+        // window holds samples 1, 2, 3
+        assert_eq!(s.max_error, [0.6, 0.0, 0.1]);
+        assert!((s.rms_error[0] - ((0.09 + 0.36 + 0.01) / 3.0f64).sqrt()).abs() < 1e-15);
+        assert_eq!(s.peak_torque, 3.0);
+        assert_eq!(s.effort, 4.0 + 10.0 + 0.0);
+        assert_eq!(s.chattering, ((5.0 + 1.0) / 2.0 + (3.0 + 1.0) / 2.0) / 2.0);
+        // outside last at sample 2 (|e| = 0.6): settled from t = 3
+        assert_eq!(s.settling_time, Some(3.0));
+        assert!(!s.diverged);
+    }
+}
