@@ -32,7 +32,7 @@ from afdsc.sim.sensors import generators
 
 #: Periods of pose noise / disturbance drawn and run at a time: bounded memory, same numbers as drawing
 #: all at once.
-NOISE_CHUNK = 2000
+NOISE_CHUNK = 1000
 #: Wheel inertia the slip model needs when a spec turns it on for a scenario without it (the `slip`
 #: scenario's value): a slipping wheel must spin up against something.
 SLIP_WHEEL_INERTIA = 0.002
@@ -112,6 +112,9 @@ def run(batch: RunBatch) -> Tuple[List[Dict[str, object]], int]:
     # the load goes on before the plant moves in that period: a chunk ends there
     load_step_index = None if sc.load_step is None else int(round(sc.load_step[0] / ts))
     samples = steps + 1
+    # one buffer per stream for every chunk (a fresh 10-MB array per chunk costs its page faults)
+    pose_buffer = np.empty(n * min(NOISE_CHUNK, samples) * 3)
+    disturbance_buffer = np.empty(n * min(NOISE_CHUNK, samples) * 2) if disturbed else None
     k = 0
     while k < samples:
         end = min(k + NOISE_CHUNK, samples)
@@ -125,7 +128,7 @@ def run(batch: RunBatch) -> Tuple[List[Dict[str, object]], int]:
                 end = load_step_index
         rows = end - k
         # robot-major, filled in place: each robot's draws are one call on its own generator
-        pose_noise = np.empty((n, rows, 3))
+        pose_noise = pose_buffer[: n * rows * 3].reshape(n, rows, 3)
         for g, out in zip(rngs["pose"], pose_noise):
             g.standard_normal(out=out)
         disturbance = None
@@ -133,7 +136,7 @@ def run(batch: RunBatch) -> Tuple[List[Dict[str, object]], int]:
             # contract v1's B50 form, scaled: the same draws as disturbance_b50 (0.2 σ) at the default
             t = ref.t[k:end]
             base = np.stack([np.sin(2 * math.pi * 0.7 * t), np.cos(2 * math.pi * 1.3 * t)], axis=-1)[None, :, :]
-            noise = np.empty((n, rows, 2))
+            noise = disturbance_buffer[: n * rows * 2].reshape(n, rows, 2)
             for g, out in zip(rngs["disturbance"], noise):
                 g.standard_normal(out=out)
             disturbance = (amplitude * base + noise_sigma * noise).reshape(-1, 2)
