@@ -30,8 +30,10 @@ from _common import provenance, table  # noqa: E402
 import afdsc  # noqa: E402
 from afdsc import campaign as cp  # noqa: E402
 
+SIMULATOR = "contract-v1"
 
-def spec_for(runs: int, duration: float, batch: int, simulator: str, name: str) -> cp.CampaignSpec:
+
+def spec_for(runs: int, duration: float, batch: int, name: str) -> cp.CampaignSpec:
     """paper-a (contract v1's rolling plant) under AFDSC over a 10 × 10 grid of mass 5-60 kg × rolling
     resistance 0.005-0.05, seeds filling up to `runs`."""
     parameters = {"plant.mass": [float(m) for m in np.linspace(5, 60, 10)],
@@ -39,26 +41,17 @@ def spec_for(runs: int, duration: float, batch: int, simulator: str, name: str) 
     points = 100
     seeds = max(1, -(-runs // points))
     return cp.spec_from_mapping({
-        "name": name, "simulator": simulator, "duration": duration, "batch_size": batch, "scenarios": ["paper-a"],
-        "controllers": {"afdsc": _variant(simulator)}, "seeds": seeds,
+        "name": name, "simulator": SIMULATOR, "duration": duration, "batch_size": batch, "scenarios": ["paper-a"],
+        "controllers": {"afdsc": "tuned"}, "seeds": seeds,
         "sweep": {"parameters": parameters},
     })
 
 
-def _variant(simulator: str) -> str:
-    """Issue 3's tuned gains where the build has them, else the hand-set start point."""
-    if simulator != "contract-v1":
-        return "start"
-    from afdsc.sim.baselines import tuned_gains
-
-    return "tuned" if "afdsc" in tuned_gains().get("tuned", {}) else "start"
-
-
-def batch_controller_rate(n: int, repeats: int, simulator: str) -> float:
+def batch_controller_rate(n: int, repeats: int) -> float:
     """BatchController.step alone with the campaign's gains, robot-steps/s, one core (median of repeats)."""
     from afdsc.tuning import controller_kwargs
 
-    kw = controller_kwargs("afdsc", cp.base_gains("afdsc", _variant(simulator), simulator))
+    kw = controller_kwargs("afdsc", cp.base_gains("afdsc", "tuned", SIMULATOR))
     fuzzy = kw.pop("fuzzy")
     kwargs = dict(kw, fuzzy=afdsc.FuzzyGain(**fuzzy))
     batch = afdsc.BatchController(n, **kwargs)
@@ -76,10 +69,25 @@ def batch_controller_rate(n: int, repeats: int, simulator: str) -> float:
     return n / statistics.median(wall), n / statistics.median(cpu)
 
 
-def _have_sim() -> bool:
-    import importlib.util
+def plant_rate(n: int, repeats: int) -> float:
+    """Plant.step alone (contract v1's 10 RK4 substeps per 1 ms period), N robots cruising on the circle's
+    speeds, robot-periods per CPU second (median of repeats): what the plant costs inside the loop."""
+    from afdsc.sim.plant import Plant, contract_v1
 
-    return importlib.util.find_spec("afdsc.sim") is not None
+    plant = Plant(contract_v1("A"), np.zeros((n, 3)))
+    states = plant.states.copy()
+    states[:, 3], states[:, 5] = 1.25, 1.26
+    states[:, 8], states[:, 9] = (1.25 + 0.3 * 1.26) / 0.06, (1.25 - 0.3 * 1.26) / 0.06
+    plant.set_states(states)
+    torques = np.tile([0.175, -0.097], (n, 1))
+    inner = max(1, 200_000 // n)
+    cpu = []
+    for _ in range(repeats):
+        start = time.process_time()
+        for _ in range(inner):
+            plant.step(torques, 1e-3)
+        cpu.append((time.process_time() - start) / inner)
+    return n / statistics.median(cpu)
 
 
 def timed_campaign(spec: cp.CampaignSpec, workers: int, out: Path):
@@ -110,15 +118,15 @@ def main() -> None:
     args = parser.parse_args()
     if args.quick:
         args.runs, args.duration, args.batch, args.scaling_runs = 200, 1.0, 50, 200
-    simulator = "contract-v1" if _have_sim() else "minimal"
     root = Path(args.out or tempfile.mkdtemp(prefix="bench-campaign-"))
     root.mkdir(parents=True, exist_ok=True)
     load_before = os.getloadavg()
 
-    rows = [["simulator", simulator, ""]]
+    rows = [["simulator", SIMULATOR, ""]]
     if not args.scaling_only:
-        rate_alone, rate_alone_cpu = batch_controller_rate(args.batch, 7 if args.quick else 21, simulator)
-        big = spec_for(args.runs, args.duration, args.batch, simulator, "bench-big")
+        rate_alone, rate_alone_cpu = batch_controller_rate(args.batch, 7 if args.quick else 21)
+        rate_plant = plant_rate(args.batch, 7 if args.quick else 21)
+        big = spec_for(args.runs, args.duration, args.batch, "bench-big")
         result, steps, cpu, share = timed_campaign(big, 2, root / "big")
         per_core = steps / result.wall_time_s / 2
         per_cpu_second = steps / cpu
@@ -134,9 +142,11 @@ def main() -> None:
              f"{rate_alone / 1e6:.3f} M / {rate_alone_cpu / 1e6:.3f} M", ""],
             ["ratio campaign / BatchController alone (wall; CPU)",
              f"{per_core / rate_alone:.3f}; {per_cpu_second / rate_alone_cpu:.3f}", "≥ 0.5"],
+            [f"Plant.step alone, N = {args.batch}, 10 RK4 substeps per period (same run), per CPU s",
+             f"{rate_plant / 1e6:.3f} M robot-periods", ""],
         ]
     load_mid = os.getloadavg()
-    small = spec_for(args.scaling_runs, args.duration, args.batch, simulator, "bench-scaling")
+    small = spec_for(args.scaling_runs, args.duration, args.batch, "bench-scaling")
     one, _, cpu_one, share_one = timed_campaign(small, 1, root / "one")
     two, _, cpu_two, share_two = timed_campaign(small, 2, root / "two")
     load_after = os.getloadavg()

@@ -1,6 +1,7 @@
 """Regenerates the simulation study's results table (issue 3): every scenario × controller variant,
-seeds 0–9, contract v1; writes one metrics.json per run under benchmarks/results/ and the markdown
-table to docs/simulation-table.md (included by docs/simulation.md).
+seeds 0–9, contract v1; writes one metrics.json per run under benchmarks/results/, the markdown table to
+docs/simulation-table.md, and the same table into docs/simulation.md and BENCHMARKS.md between their
+``<!-- simulation-table ... -->`` markers (so that the three never disagree).
 
 Run from the repository root: ``python benchmarks/table.py [--plots]`` (~3 min on 2 cores).
 """
@@ -81,7 +82,25 @@ def main(argv=None) -> int:
     os.makedirs(os.path.dirname(args.table), exist_ok=True)
     with open(args.table, "w", encoding="utf-8") as handle:
         handle.write("\n".join(lines) + "\n")
+    for path in COPIES:
+        replace_marked(path, "\n".join(lines))
     return 0
+
+
+COPIES = ("docs/simulation.md", "BENCHMARKS.md")
+BEGIN, END = "<!-- simulation-table: written by benchmarks/table.py -->", "<!-- /simulation-table -->"
+
+
+def replace_marked(path: str, table: str) -> None:
+    """Puts `table` between the markers of `path` (which must have them once)."""
+    with open(path, encoding="utf-8") as handle:
+        text = handle.read()
+    if text.count(BEGIN) != 1 or text.count(END) != 1:
+        raise SystemExit(f"{path}: needs the markers {BEGIN!r} and {END!r} once each")
+    head, rest = text.split(BEGIN)
+    _, tail = rest.split(END)
+    with open(path, "w", encoding="utf-8") as handle:
+        handle.write(f"{head}{BEGIN}\n{table}\n{END}{tail}")
 
 
 if __name__ == "__main__":

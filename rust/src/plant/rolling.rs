@@ -2,19 +2,23 @@
 //! evaluations of the dynamics per control period each, and this is where their time goes.
 //!
 //! It computes what [`super::Plant::derivative`] + classical RK4 compute for the rolling model, with
-//! three changes that only move rounding (the tests hold it to the generic path within 1e-12):
+//! changes that only move rounding (the tests hold it to the generic path within 1e-12 over 300 periods;
+//! the closed loop then amplifies such differences like any other, see docs/simulation.md):
 //! - the heading's sine and cosine are taken once per call ([`fastmath::sin_cos`]) and carried by
 //!   small-angle rotations (the RK4 stage and substep increments of θ are ω h ≲ 1e-3 rad) instead of 40
 //!   `sin_cos` calls;
 //! - `tanh(v / s)` of the smooth Coulomb term is ±1 exactly once |v / s| ≥ 19.1 (1 − tanh < 2⁻⁵⁴ there), as it
 //!   is whenever the robot moves, so the library call is skipped then;
-//! - [`LANES`] robots advance in lock step, one value per lane, so that the arithmetic runs in SIMD.
+//! - the wheels follow from RK4's linear invariants instead of stages of their own;
+//! - [`LANES`] robots advance in lock step, one value per lane, so that the arithmetic runs in SIMD
+//!   (AVX-512 or AVX2 when the CPU has them, chosen at run time; SSE2 or NEON otherwise).
 
 use super::{PlantParams, State, STATE_LEN};
 use crate::fastmath;
 
 /// Robots stepped together: every operation is a loop over this many values, which the compiler turns
-/// into SIMD (4 per instruction with AVX2, 2 with SSE2 or NEON); 32 × ~40 live values stay in L1.
+/// into SIMD (8 per instruction with AVX-512, 4 with AVX2, 2 with SSE2 or NEON). Measured fastest of
+/// 4 to 64 with `cargo run --release --example plant_throughput`.
 pub const LANES: usize = 8;
 
 type Lanes = [f64; LANES];
@@ -85,15 +89,14 @@ impl RollingModel {
         self.acceleration(u, omega, slide(u), slide(omega), drive)
     }
 
-    /// Advances [`LANES`] robots by `substeps` RK4 steps of `h`
-    /// holding `tau` (clipped, disturbed). Returns each lane's forward acceleration u̇ − ω w at the end.
+    /// Advances [`LANES`] robots by `substeps` RK4 steps of `h` holding `tau` (clipped, disturbed).
+    /// Returns each lane's forward acceleration u̇ − ω w at the end.
     ///
     /// Each RK4 stage is one loop over the lanes with the common case inlined (tanh = ±1, the rotation
     /// by its series), which the compiler vectorises; the lanes where that case does not hold are
     /// redone exactly before the next stage reads them. The wheels need no stages of their own: RK4
     /// keeps the linear invariants ω_{R,L} − (u ± L ω)/r exactly, so their spin rates and angles follow
-    /// from the stages of u and ω.
-    /// `LATERAL` is false when every lane's lateral velocity w is zero (always, in the rolling model,
+    /// from the stages of u and ω. `LATERAL` is false when every lane's lateral velocity w is zero (always, in the rolling model,
     /// unless a state was set with one), which drops its terms.
     #[inline(always)]
     fn advance<const LATERAL: bool>(&self, states: &mut [State; LANES], tau: &[[f64; 2]; LANES], h: f64, substeps: usize) -> Lanes {
