@@ -248,6 +248,8 @@ def test_batch_rejects_bad_input_without_touching_any_robot():
     np.testing.assert_array_equal(batch.step(*good), twin.step(*good))
     with pytest.raises(ValueError, match="n"):
         afdsc.BatchController(0)
+    with pytest.raises(TypeError, match=r"^BatchController\(\) got an unexpected keyword argument 'c7'"):
+        afdsc.BatchController(n, c7=1.0)
 
 
 def test_batch_takes_non_contiguous_and_integer_arrays():

@@ -3,6 +3,7 @@
 
 use numpy::ndarray::Zip;
 use numpy::{IntoPyArray, PyArray1, PyArray2, PyArrayDyn, PyArrayMethods, PyReadonlyArrayDyn};
+use pyo3::exceptions::PyTypeError;
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PySequence};
 
@@ -384,7 +385,14 @@ impl BatchController {
         c2=None, filter_time=None, fuzzy=..., c3=None, torque_limit=None, boundary_layer=None, heading_weight=None, \
         friction_viscous=None, friction_coulomb=None)")]
     fn new(py: Python<'_>, n: usize, options: Option<&Bound<'_, PyDict>>) -> PyResult<Self> {
-        let template = py.get_type::<Controller>().call((), options)?;
+        // Controller validates the keywords; a misspelt one must name the class the user called
+        let template = py.get_type::<Controller>().call((), options).map_err(|error| {
+            if error.is_instance_of::<PyTypeError>(py) {
+                PyTypeError::new_err(error.value(py).to_string().replace("Controller.__new__()", "BatchController()"))
+            } else {
+                error
+            }
+        })?;
         let config = template.cast::<Controller>()?.borrow().inner.config().clone();
         Ok(Self { inner: controller::BatchController::new(n, config)? })
     }
