@@ -124,10 +124,15 @@ def main() -> None:
 
     rows = [["simulator", SIMULATOR, ""]]
     if not args.scaling_only:
-        rate_alone, rate_alone_cpu = batch_controller_rate(args.batch, 7 if args.quick else 21)
-        rate_plant = plant_rate(args.batch, 7 if args.quick else 21)
+        repeats = 7 if args.quick else 21
+        before = batch_controller_rate(args.batch, repeats)
+        rate_plant = plant_rate(args.batch, repeats)
         big = spec_for(args.runs, args.duration, args.batch, "bench-big")
         result, steps, cpu, share = timed_campaign(big, 2, root / "big")
+        after = batch_controller_rate(args.batch, repeats)
+        # the machine's speed drifts by several % between minutes: the ratio uses the faster of the two
+        # measurements of the controller, which is the conservative choice
+        rate_alone, rate_alone_cpu = max(before[0], after[0]), max(before[1], after[1])
         per_core = steps / result.wall_time_s / 2
         per_cpu_second = steps / cpu
         rows += [
@@ -138,8 +143,8 @@ def main() -> None:
             ["share of a core each worker got (task CPU s / task wall s)", f"{share:.2f}", ""],
             ["closed-loop robot-steps/s per core (wall time × 2 cores)", f"{per_core / 1e6:.3f} M", ""],
             ["closed-loop robot-steps per worker CPU-second", f"{per_cpu_second / 1e6:.3f} M", ""],
-            [f"BatchController.step alone, N = {args.batch}, one core (same run): per wall s / per CPU s",
-             f"{rate_alone / 1e6:.3f} M / {rate_alone_cpu / 1e6:.3f} M", ""],
+            [f"BatchController.step alone, N = {args.batch}, one core, before / after the campaign: per CPU s",
+             f"{before[1] / 1e6:.3f} M / {after[1] / 1e6:.3f} M (the ratio uses the faster)", ""],
             ["ratio campaign / BatchController alone (wall; CPU)",
              f"{per_core / rate_alone:.3f}; {per_cpu_second / rate_alone_cpu:.3f}", "≥ 0.5"],
             [f"Plant.step alone, N = {args.batch}, 10 RK4 substeps per period (same run), per CPU s",
