@@ -91,7 +91,7 @@ def test_replanned_reference_pieces_are_continuous_and_feasible():
     track.append("turn", turn)
     arrays = track.arrays
     # continuous: no jump of q_d larger than the top speed allows in one period
-    steps = np.abs(np.diff(arrays["q_d"], axis=0))
+    steps = np.abs(np.diff(arrays["pose"], axis=0))
     assert steps[:, :2].max() < 0.5 * ts * 1.01 + 1e-9 and steps[:, 2].max() < 1.0 * ts * 1.01
     # the brake stops in v²/2a = 0.25 m and the turn ends at the new heading, at rest
     assert brake.x[-1] - brake.x[0] == pytest.approx(0.25, abs=1e-3)
@@ -100,7 +100,7 @@ def test_replanned_reference_pieces_are_continuous_and_feasible():
     th = arrays["theta"]
     expected = np.column_stack([arrays["v"] * np.cos(th) - a * arrays["omega"] * np.sin(th),
                                 arrays["v"] * np.sin(th) + a * arrays["omega"] * np.cos(th), arrays["omega"]])
-    np.testing.assert_allclose(arrays["q_dot_d"], expected, atol=1e-12)
+    np.testing.assert_allclose(arrays["velocity"], expected, atol=1e-12)
     assert [kind for kind, _, _ in track.pieces] == ["plan", "brake", "turn"]
 
 

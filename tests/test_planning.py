@@ -87,21 +87,21 @@ def test_shortcut_keeps_segments_free_and_no_costlier_than_the_path(room):
 def test_reference_is_feasible_by_construction(route):
     ref = route.reference
     a = ref.offset
-    c, s = np.cos(ref.q_d[:, 2]), np.sin(ref.q_d[:, 2])
+    c, s = np.cos(ref.pose[:, 2]), np.sin(ref.pose[:, 2])
     # q̇_d = H(q_d) v_d has the exact solution v_d = (v, ω): H⁺'s residual is zero
     H = np.stack([np.column_stack([c, -a * s]), np.column_stack([s, a * c]), np.column_stack([np.zeros_like(c), np.ones_like(c)])], axis=1)
-    v_d = np.einsum("nij,nj->ni", np.linalg.pinv(H), ref.q_dot_d)
-    residual = ref.q_dot_d - np.einsum("nij,nj->ni", H, v_d)
+    v_d = np.einsum("nij,nj->ni", np.linalg.pinv(H), ref.velocity)
+    residual = ref.velocity - np.einsum("nij,nj->ni", H, v_d)
     assert np.abs(residual).max() < 1e-12
     assert np.allclose(v_d, np.column_stack([ref.v, ref.omega]), atol=1e-12)
 
 
 def test_reference_derivatives_are_consistent(route):
     ref = route.reference
-    q_dot_numeric = np.gradient(ref.q_d, ref.t, axis=0)
-    assert np.abs(q_dot_numeric - ref.q_dot_d)[1:-1].max() < 0.01  # m/s, from sampling only
-    q_ddot_numeric = np.gradient(ref.q_dot_d, ref.t, axis=0)
-    assert np.abs(q_ddot_numeric - ref.q_ddot_d)[2:-2].max() < 0.05
+    q_dot_numeric = np.gradient(ref.pose, ref.t, axis=0)
+    assert np.abs(q_dot_numeric - ref.velocity)[1:-1].max() < 0.01  # m/s, from sampling only
+    q_ddot_numeric = np.gradient(ref.velocity, ref.t, axis=0)
+    assert np.abs(q_ddot_numeric - ref.accel)[2:-2].max() < 0.05
     # the unicycle itself: ẋ = v cos θ, ẏ = v sin θ
     dx, dy = np.gradient(ref.x, ref.t), np.gradient(ref.y, ref.t)
     assert np.abs(dx - ref.v * np.cos(ref.theta))[1:-1].max() < 0.01
@@ -139,11 +139,11 @@ def test_point_c_of_a_circular_unicycle_runs_on_the_spec_circle():
     x = 1 + radius * np.cos(heading - math.pi / 2)
     y = 1 + radius * np.sin(heading - math.pi / 2)
     ref = point_c_reference(t, x, y, heading, np.full_like(t, omega * radius), np.full_like(t, omega), a)
-    assert np.allclose(np.hypot(ref.q_d[:, 0] - 1, ref.q_d[:, 1] - 1), rho)
-    speed_c = np.hypot(ref.q_dot_d[:, 0], ref.q_dot_d[:, 1])
+    assert np.allclose(np.hypot(ref.pose[:, 0] - 1, ref.pose[:, 1] - 1), rho)
+    speed_c = np.hypot(ref.velocity[:, 0], ref.velocity[:, 1])
     assert np.allclose(speed_c, omega * rho)
     # centripetal acceleration of C: ω² ρ, towards the centre
-    assert np.allclose(np.hypot(ref.q_ddot_d[:, 0], ref.q_ddot_d[:, 1]), omega**2 * rho)
+    assert np.allclose(np.hypot(ref.accel[:, 0], ref.accel[:, 1]), omega**2 * rho)
 
 
 def test_start_equal_to_goal_gives_a_resting_reference(room):

@@ -47,8 +47,9 @@ from afdsc.loop import (DeadlineStats, FixedRateLoop, LoopConfig, Odometry, Odom
                         RobotState)
 from afdsc.maps.costmap import INSCRIBED, LETHAL, MAX_FREE, UNKNOWN, Costmap, InflationConfig, inflate_occupancy
 from afdsc.maps.rosmap import OCCUPIED, OccupancyMap, read_rosmap
-from afdsc.planning import (MotionLimits, Reference, parse_point, point_c_reference, reference_from_curve, shortcut,
+from afdsc.planning import (MotionLimits, parse_point, point_c_reference, reference_from_curve, shortcut,
                             smooth_curve)
+from afdsc.references import Reference
 from afdsc.sim.lidar import Lidar, LidarConfig
 
 DATA = Path(__file__).resolve().parent / "data"
@@ -188,7 +189,7 @@ class MissionConfig:
 
 # --- the reference the robot tracks: pieces joined end to end --------------------------------------
 
-_FIELDS = ("x", "y", "theta", "v", "omega", "q_d", "q_dot_d", "q_ddot_d")
+_FIELDS = ("x", "y", "theta", "v", "omega", "pose", "velocity", "accel")
 
 
 class ReferenceTrack:
@@ -216,8 +217,8 @@ class ReferenceTrack:
             # keep the heading continuous across pieces (no 2π jumps for the controller's wrap)
             theta = theta + 2 * math.pi * round((self.arrays["theta"][-1] - theta[0]) / (2 * math.pi))
         parts = {"x": reference.x, "y": reference.y, "theta": theta, "v": reference.v, "omega": reference.omega,
-                 "q_d": np.column_stack([reference.q_d[:, :2], theta]), "q_dot_d": reference.q_dot_d,
-                 "q_ddot_d": reference.q_ddot_d}
+                 "pose": np.column_stack([reference.pose[:, :2], theta]), "velocity": reference.velocity,
+                 "accel": reference.accel}
         for name in _FIELDS:
             piece = np.asarray(parts[name], float)[skip:]
             self.arrays[name] = piece.copy() if name not in self.arrays else np.concatenate([self.arrays[name], piece])
@@ -233,8 +234,8 @@ class ReferenceTrack:
     def at(self, tick: int) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
         k = min(tick, len(self) - 1)  # after the end: hold the final pose at rest
         if tick >= len(self):
-            return self.arrays["q_d"][k], np.zeros(3), np.zeros(3)
-        return self.arrays["q_d"][k], self.arrays["q_dot_d"][k], self.arrays["q_ddot_d"][k]
+            return self.arrays["pose"][k], np.zeros(3), np.zeros(3)
+        return self.arrays["pose"][k], self.arrays["velocity"][k], self.arrays["accel"][k]
 
 
 def braking_reference(track: ReferenceTrack, tick: int, deceleration: float, offset: float) -> Reference:
@@ -245,7 +246,7 @@ def braking_reference(track: ReferenceTrack, tick: int, deceleration: float, off
     v0 = float(a["v"][tick])
     s = np.concatenate([[0.0], np.cumsum(np.hypot(np.diff(x), np.diff(y)))])
     if v0 <= 1e-9 or s[-1] <= 1e-9:
-        return point_c_reference([0.0], [x[0]], [y[0]], [theta[0]], [0.0], [0.0], offset)
+        return point_c_reference([0.0], [x[0]], [y[0]], [theta[0]], [0.0], [0.0], offset, name="brake")
     stop = min(v0 * v0 / (2 * deceleration), s[-1])
     decel = v0 * v0 / (2 * stop)
     duration = v0 / decel
@@ -258,7 +259,7 @@ def braking_reference(track: ReferenceTrack, tick: int, deceleration: float, off
     kappa = np.gradient(theta[keep], s[keep]) if keep.sum() > 1 else np.zeros(keep.sum())
     omega = v * np.interp(s_t, s[keep], kappa)
     v[-1] = omega[-1] = 0.0
-    return point_c_reference(t, xs, ys, ths, v, omega, offset)
+    return point_c_reference(t, xs, ys, ths, v, omega, offset, name="brake")
 
 
 def turning_reference(x: float, y: float, theta0: float, theta1: float, max_rate: float, acceleration: float,
@@ -281,7 +282,7 @@ def turning_reference(x: float, y: float, theta0: float, theta1: float, max_rate
     theta = theta0 + math.copysign(1.0, delta) * angle
     omega[-1] = 0.0
     n = len(t)
-    return point_c_reference(t, np.full(n, x), np.full(n, y), theta, np.zeros(n), omega, offset)
+    return point_c_reference(t, np.full(n, x), np.full(n, y), theta, np.zeros(n), omega, offset, name="turn")
 
 
 def plan_reference(costmap: Costmap, start_xy: Sequence[float], goal_xy: Sequence[float], limits: MotionLimits,

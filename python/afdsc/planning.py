@@ -23,7 +23,7 @@ from scipy.interpolate import splev, splprep
 from afdsc import _core
 from afdsc.maps.costmap import MAX_FREE, Costmap, InflationConfig, inflate_occupancy
 from afdsc.maps.rosmap import read_rosmap
-from afdsc.references import point_c_states
+from afdsc.references import Reference, point_c_states
 
 
 @dataclass(frozen=True)
@@ -43,36 +43,6 @@ class MotionLimits:
                 raise ValueError(f"{name}: must be finite and > 0, got {value!r}")
         if not (isinstance(self.offset, (int, float)) and math.isfinite(self.offset) and self.offset >= 0):
             raise ValueError(f"offset: must be finite and >= 0, got {self.offset!r}")
-
-
-@dataclass(frozen=True)
-class Reference:
-    """A time-parameterised reference: the unicycle (t, x, y, theta, v, omega; each (N,)) and point C's
-    q_d, q_dot_d, q_ddot_d (each (N, 3): x, y, θ)."""
-
-    t: np.ndarray
-    x: np.ndarray
-    y: np.ndarray
-    theta: np.ndarray
-    v: np.ndarray
-    omega: np.ndarray
-    q_d: np.ndarray
-    q_dot_d: np.ndarray
-    q_ddot_d: np.ndarray
-    offset: float
-
-    def __post_init__(self) -> None:
-        n = len(self.t)
-        for name in ("x", "y", "theta", "v", "omega"):
-            if getattr(self, name).shape != (n,):
-                raise ValueError(f"{name}: expected shape ({n},), got {getattr(self, name).shape}")
-        for name in ("q_d", "q_dot_d", "q_ddot_d"):
-            if getattr(self, name).shape != (n, 3):
-                raise ValueError(f"{name}: expected shape ({n}, 3), got {getattr(self, name).shape}")
-
-    @property
-    def duration(self) -> float:
-        return float(self.t[-1])
 
 
 @dataclass(frozen=True)
@@ -211,15 +181,16 @@ def time_law(s: np.ndarray, curvature: np.ndarray, limits: MotionLimits) -> np.n
     return v
 
 
-def point_c_reference(t, x, y, theta, v, omega, offset: float) -> Reference:
+def point_c_reference(t, x, y, theta, v, omega, offset: float, name: str = "route") -> Reference:
     """Point C's reference from a unicycle trajectory (spec sections 1 and 3): q̇_d = H(q_d)·(v, ω)."""
     t, x, y, theta, v, omega = (np.asarray(a, float) for a in (t, x, y, theta, v, omega))
     if len(t) > 1:
         dv, domega = np.gradient(v, t), np.gradient(omega, t)
     else:
         dv, domega = np.zeros_like(v), np.zeros_like(omega)
-    q_d, q_dot, q_ddot = point_c_states(x, y, theta, np.column_stack([v, omega]), np.column_stack([dv, domega]), offset)
-    return Reference(t, x, y, theta, v, omega, q_d, q_dot, q_ddot, offset)
+    unicycle = np.column_stack([v, omega])
+    q_d, q_dot, q_ddot = point_c_states(x, y, theta, unicycle, np.column_stack([dv, domega]), offset)
+    return Reference(name, t, q_d, q_dot, q_ddot, unicycle, offset)
 
 
 def reference_from_curve(tck, limits: MotionLimits, samples_per_metre: float = 400.0) -> Reference:
@@ -268,7 +239,7 @@ def reference_from_curve(tck, limits: MotionLimits, samples_per_metre: float = 4
 
 
 def resting_reference(x: float, y: float, theta: float, limits: MotionLimits) -> Reference:
-    return point_c_reference([0.0], [x], [y], [theta], [0.0], [0.0], limits.offset)
+    return point_c_reference([0.0], [x], [y], [theta], [0.0], [0.0], limits.offset, name="rest")
 
 
 # ---- the whole chain ----
@@ -399,7 +370,7 @@ def write_route_png(path: Path, costmap: Costmap, route: PlannedRoute) -> None:
     ax_map.plot(world[:, 0], world[:, 1], ".", ms=2, color="tab:orange", label="A* cells")
     ax_map.plot(route.corners[:, 0], route.corners[:, 1], "o--", ms=4, color="tab:blue", lw=1, label="shortcut")
     ax_map.plot(route.curve[:, 0], route.curve[:, 1], "-", color="tab:red", lw=1.5, label="reference (axle)")
-    ax_map.plot(route.reference.q_d[:, 0], route.reference.q_d[:, 1], "-", color="tab:green", lw=0.8, label="point C")
+    ax_map.plot(route.reference.pose[:, 0], route.reference.pose[:, 1], "-", color="tab:green", lw=0.8, label="point C")
     ax_map.plot(*world[0], "g^", ms=9, label="start")
     ax_map.plot(*world[-1], "r*", ms=12, label="goal")
     ax_map.set_xlabel("x [m]")

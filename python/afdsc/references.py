@@ -64,11 +64,13 @@ def feasibility_residual(pose: np.ndarray, velocity: np.ndarray, offset: float) 
 
 @dataclass(frozen=True)
 class Reference:
-    """A sampled reference for point C. Arrays have one row per sample at times ``t`` (s).
+    """A sampled reference for point C: the simulator's scenarios and the planner's routes alike. Arrays
+    have one row per sample at times ``t`` (s); a single sample is a robot told to rest there.
 
     pose (K, 3): q_d = [x, y, θ] of point C; velocity (K, 3): q̇_d; accel (K, 3): q̈_d;
     unicycle (K, 2): [v_r, ω_r] of the reference robot (H⁺ q̇_d when the reference is infeasible);
     offset: the distance a of point C ahead of the axle; residual: max feasibility residual, m/s.
+    The reference robot's own path (its axle midpoint, heading, speeds) is ``x``, ``y``, ``theta``, ``v``, ``omega``.
     """
 
     name: str
@@ -83,8 +85,8 @@ class Reference:
 
     def __post_init__(self) -> None:
         k = len(self.t)
-        if k < 2:
-            raise ValueError("t: a reference needs at least 2 samples")
+        if k < 1:
+            raise ValueError("t: a reference needs at least 1 sample")
         for name, cols in (("pose", 3), ("velocity", 3), ("accel", 3), ("unicycle", 2)):
             value = getattr(self, name)
             if value.shape != (k, cols):
@@ -104,7 +106,34 @@ class Reference:
 
     @property
     def dt(self) -> float:
+        if len(self.t) < 2:
+            raise ValueError("dt: a one-sample reference has no time step")
         return float(self.t[1] - self.t[0])
+
+    @property
+    def duration(self) -> float:
+        return float(self.t[-1] - self.t[0])
+
+    @property
+    def theta(self) -> np.ndarray:
+        return self.pose[:, 2]
+
+    @property
+    def x(self) -> np.ndarray:
+        """The reference robot's axle midpoint (point C less a along the heading)."""
+        return self.pose[:, 0] - self.offset * np.cos(self.theta)
+
+    @property
+    def y(self) -> np.ndarray:
+        return self.pose[:, 1] - self.offset * np.sin(self.theta)
+
+    @property
+    def v(self) -> np.ndarray:
+        return self.unicycle[:, 0]
+
+    @property
+    def omega(self) -> np.ndarray:
+        return self.unicycle[:, 1]
 
     def __len__(self) -> int:
         return len(self.t)
