@@ -34,6 +34,9 @@ def test_demo_reaches_the_goal_without_collision_after_replanning_around_the_car
     # the cartons were seen (not on the map), the reference ahead was blocked, and the robot replanned
     assert run["first_sight_s"] is not None and run["replans"] >= 1
     assert run["avoidance_time_s"] > 0 and run["replan_ms"] > 0
+    # the first replanned route comes after braking and planning, and no later than the last one
+    assert run["first_sight_s"] < run["first_sight_s"] + run["first_reaction_s"] <= run["back_on_route_s"]
+    assert 0 < run["first_reaction_s"] <= run["avoidance_time_s"]
     assert run["obstacle_cells_marked"] > 0
     # tracking stays at the millimetre scale (the paper's Table 3 is under 1 cm)
     assert max(run["x_e"], run["y_e"]) < 0.02 and run["theta_e"] < 0.05

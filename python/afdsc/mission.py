@@ -416,6 +416,8 @@ class RunRecord:
     first_sight_t: Optional[float]
     back_on_route_t: Optional[float]
     blocked_t: List[float]
+    #: when the robot first drove on a replanned route (back_on_route_t: on the last one)
+    first_route_t: Optional[float]
     reached_goal: bool
     final_distance: float
     collisions: int
@@ -439,6 +441,8 @@ class RunRecord:
         m = np.abs(m)
         avoidance = (None if self.first_sight_t is None or self.back_on_route_t is None
                      else self.back_on_route_t - self.first_sight_t)
+        reaction = (None if self.first_sight_t is None or self.first_route_t is None
+                    else self.first_route_t - self.first_sight_t)
         out = {
             "case": self.case, "seed": self.seed, "mass_kg": CASE_MASS[self.case],
             "x_e": float(e[:, 0].max()), "y_e": float(e[:, 1].max()), "theta_e": float(e[:, 2].max()),
@@ -448,6 +452,9 @@ class RunRecord:
             "replan_ms_each": [round(v, 3) for v in self.replan_ms],
             "costmap_update_ms_max": max(self.costmap_update_ms) if self.costmap_update_ms else None,
             "avoidance_time_s": avoidance,
+            # first sight → on the FIRST replanned route; differs from avoidance_time_s when a later scan
+            # showed more of the obstacle and the route had to be replanned again
+            "first_reaction_s": reaction,
             "first_sight_s": self.first_sight_t, "back_on_route_s": self.back_on_route_t,
             "blocked_at_s": self.blocked_t,
             "reached_goal": bool(self.reached_goal), "final_distance_m": self.final_distance,
@@ -623,6 +630,7 @@ class MissionRun:
         self.update_ms: List[float] = []
         self.first_sight_t: Optional[float] = None
         self.back_on_route_tick: Optional[int] = None
+        self.first_route_tick: Optional[int] = None
         self.blocked_t: List[float] = []
         self.replanned: List[np.ndarray] = []
         self._pending_route_tick: Optional[int] = None
@@ -743,6 +751,8 @@ class MissionRun:
         s["torque"].append(np.array(torque, float))
         if self._pending_route_tick is not None and tick >= self._pending_route_tick:
             self.back_on_route_tick = self._pending_route_tick
+            if self.first_route_tick is None:
+                self.first_route_tick = self._pending_route_tick
             self._pending_route_tick = None
         if self.log is not None and tick >= self._next_log_tick:
             self._next_log_tick = tick - tick % self.config.log_every + self.config.log_every
@@ -781,13 +791,14 @@ class MissionRun:
         collisions = int(inside[0]) + int(np.count_nonzero(inside[1:] & ~inside[:-1])) if len(inside) else 0
         final = float(np.hypot(*(centres[-1] - np.asarray(self.room.goal)))) if len(centres) else math.inf
         back = None if self.back_on_route_tick is None else self.back_on_route_tick * self.config.ts
+        first_route = None if self.first_route_tick is None else self.first_route_tick * self.config.ts
         return RunRecord(
             case=self.config.case, seed=self.config.seed, t=t, true_pose=true_pose,
             measured_pose=np.array(s["measured"]).reshape(-1, 3), ref_pose=np.array(s["ref"]).reshape(-1, 3),
             torque=np.array(s["torque"]).reshape(-1, 2), planned=self.planned, replanned=self.replanned,
             driven_centre=centres, replan_ms=self.replan_ms, costmap_update_ms=self.update_ms,
             first_sight_t=self.first_sight_t, back_on_route_t=back, blocked_t=self.blocked_t,
-            reached_goal=final <= self.config.goal_tolerance, final_distance=final, collisions=collisions,
+            first_route_t=first_route, reached_goal=final <= self.config.goal_tolerance, final_distance=final, collisions=collisions,
             min_clearance=float(clearance.min()) if len(clearance) else math.inf, loop=loop_stats,
             pose_source=pose_source, obstacle_cells=int(self.marked.sum()), link=link, scheduling=scheduling)
 
@@ -1031,7 +1042,9 @@ def _summary(records: List[RunRecord], config: MissionConfig, serial: Optional[s
                            "the whole run (m, rad), as the paper's Table 3 is compared; rms: the RMS of the same",
         "goal_tolerance_m": config.goal_tolerance, "robot_radius_m": config.robot_radius,
         "avoidance_time": "first scan showing the cartons -> the robot drives on the replanned route "
-                          "(braking on the old path and turning in place included)",
+                          "(braking on the old path and turning in place included); avoidance_time_s counts to the "
+                          "last replanned route (a later scan that shows more of the cartons can block the first "
+                          "one), first_reaction_s to the first",
         "cases": cases,
         "loop": loop_total.as_dict() if loop_total is not None else None,
         "figures": [os.path.basename(f) for f in figures],
@@ -1042,16 +1055,17 @@ def table3_text(summary: dict) -> str:
     """The Table 3 analogue beside the paper's figures, as printed at the end of the demo."""
     lines = [f"Table 3 analogue ({summary['mode']}; max |error| over each run, RMS in brackets):",
              f"{'case':<5}{'run':>4}{'x_e mm':>16}{'y_e mm':>16}{'θ_e mrad':>16}{'replan ms':>11}{'avoid s':>9}"
-             f"{'goal':>6}{'coll':>5}"]
+             f"{'goal':>6}{'coll':>5}{'1st route s':>13}"]
     for case, entry in summary["cases"].items():
         for i, run in enumerate(entry["runs"]):
             r = run["rms"]
             avoid = "-" if run["avoidance_time_s"] is None else f"{run['avoidance_time_s']:.2f}"
             replan = "-" if run["replan_ms"] is None else f"{run['replan_ms']:.1f}"
+            first = "-" if run.get("first_reaction_s") is None else f"{run['first_reaction_s']:.2f}"
             lines.append(f"{case:<5}{i + 1:>4}{run['x_e'] * 1e3:>8.2f} ({r['x_e'] * 1e3:5.2f})"
                          f"{run['y_e'] * 1e3:>8.2f} ({r['y_e'] * 1e3:5.2f}){run['theta_e'] * 1e3:>8.2f} "
                          f"({r['theta_e'] * 1e3:5.2f}){replan:>11}{avoid:>9}{'yes' if run['reached_goal'] else 'NO':>6}"
-                         f"{run['collisions']:>5}")
+                         f"{run['collisions']:>5}{first:>13}")
         p = entry["paper_table3"]
         lines.append(f"{case:<5}{'paper':>4}  {p['x_e'][0] * 1e3:.1f}–{p['x_e'][1] * 1e3:.1f}      "
                      f"{p['y_e'][0] * 1e3:.1f}–{p['y_e'][1] * 1e3:.1f}      {p['theta_e'][0] * 1e3:.1f}–"
