@@ -37,6 +37,9 @@ def test_demo_reaches_the_goal_without_collision_after_replanning_around_the_car
     # the first replanned route comes after braking and planning, and no later than the last one
     assert run["first_sight_s"] < run["first_sight_s"] + run["first_reaction_s"] <= run["back_on_route_s"]
     assert 0 < run["first_reaction_s"] <= run["avoidance_time_s"]
+    # planned with the margin for the cartons' unseen side, the first route stays clear of what is seen later
+    assert run["replans"] == 1 and run["first_reaction_s"] == run["avoidance_time_s"]
+    assert run["min_clearance_m"] > 0.15
     assert run["obstacle_cells_marked"] > 0
     # tracking stays at the millimetre scale (the paper's Table 3 is under 1 cm)
     assert max(run["x_e"], run["y_e"]) < 0.02 and run["theta_e"] < 0.05
@@ -105,6 +108,23 @@ def test_replanned_reference_pieces_are_continuous_and_feasible():
                                 arrays["v"] * np.sin(th) + a * arrays["omega"] * np.cos(th), arrays["omega"]])
     np.testing.assert_allclose(arrays["velocity"], expected, atol=1e-12)
     assert [kind for kind, _, _ in track.pieces] == ["plan", "brake", "turn"]
+
+
+def test_planning_falls_back_to_the_seen_obstacles_when_the_unseen_margin_covers_the_stop():
+    room = mission.load_room()
+    config = mission.MissionConfig(unseen_margin=0.3)
+    sensing = mission.Sensing(config, room, config.limits(0.05))
+    stop = (0.5, 3.0)
+    marked = np.zeros(room.known.data.shape, dtype=bool)
+    row, col = room.known.frame.world_to_cell(stop[0] + 0.75, stop[1])  # 0.75 m ahead: seen, clear of the robot
+    marked[int(row), int(col)] = True
+    seen, grown = sensing._costmap(marked), sensing._costmap(sensing._grown(marked))
+    assert grown.costs[int(row), int(col) - 8] >= mission.INSCRIBED > seen.costs[int(row), int(col) - 8]
+    stop_close = (stop[0] + 0.35, stop[1])  # the margin's inscribed zone covers this stop, the seen one does not
+    with pytest.raises(ValueError):
+        sensing.plan(grown, stop_close)
+    reference, _ = sensing.plan(grown, stop_close, seen)
+    assert np.hypot(reference.x[0] - stop_close[0], reference.y[0] - stop_close[1]) < 1e-9
 
 
 def test_footprint_clearance_against_hand_computed_distances():

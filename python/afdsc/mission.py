@@ -117,7 +117,9 @@ class MissionConfig:
     costmap's inscribed radius; ``inflation_radius``/``cost_scaling``: Nav2's inflation layer;
     ``marking_range``: lidar echoes farther than this are not marked (Nav2's obstacle_max_range, 2.5 m);
     ``known_margin``: echoes this close to a mapped obstacle are the mapped obstacle (range noise on walls
-    is not a new obstacle); ``goal_tolerance``: reached when the robot's centre stops this close to the
+    is not a new obstacle); ``unseen_margin``: routes are planned as if each newly seen obstacle extended this
+    much beyond what the lidar has shown of it (its far side is not seen yet), while a route is judged blocked
+    only by what has been seen (so it stays valid as the rest comes into view); ``goal_tolerance``: reached when the robot's centre stops this close to the
     goal; ``settle_time``: the run goes on this long after the reference ends; ``log_every``: ticks
     between logged odometry/torque samples. Real-time runs only: ``sensing_worker`` "process" (default:
     lidar, costmap and replanning in a worker process, off the loop's GIL) or "thread";
@@ -139,6 +141,7 @@ class MissionConfig:
     turn_acceleration: float = 2.0
     marking_range: float = 2.5
     known_margin: float = 0.1
+    unseen_margin: float = 0.2
     goal_tolerance: float = 0.05
     settle_time: float = 1.0
     timeout_margin: float = 20.0
@@ -159,7 +162,7 @@ class MissionConfig:
                 raise ValueError(f"{name}: must be finite and > 0, got {value!r}")
         if self.inflation_radius < self.robot_radius:
             raise ValueError(f"inflation_radius: must be >= robot_radius ({self.robot_radius}), got {self.inflation_radius}")
-        for name in ("known_margin", "settle_time", "timeout_margin", "cost_multiplier"):
+        for name in ("known_margin", "unseen_margin", "settle_time", "timeout_margin", "cost_multiplier"):
             if not getattr(self, name) >= 0:
                 raise ValueError(f"{name}: must be >= 0, got {getattr(self, name)}")
         if self.sensing_worker not in ("process", "thread"):
@@ -541,11 +544,19 @@ class Sensing:
         cols = np.clip(cols, 0, costmap.shape[1] - 1)
         return bool((costmap.costs[rows, cols] >= INSCRIBED).any())
 
+    def _grown(self, marked: np.ndarray) -> np.ndarray:
+        """The marked cells and those within ``unseen_margin`` of them: an obstacle seen from one side
+        is assumed to extend that far beyond what the lidar has shown of it."""
+        if self.config.unseen_margin <= 0 or not marked.any():
+            return marked
+        return distance_transform_edt(~marked, sampling=self.frame.resolution) <= self.config.unseen_margin
+
     def sense(self, t: float, pose_c: np.ndarray, path_x: np.ndarray, path_y: np.ndarray, marked: np.ndarray) -> dict:
         scan = self.lidar.scan(pose_c, stamp=t)
         ranges = scan.ranges
         valid = np.isfinite(ranges) & (ranges >= scan.range_min) & (ranges <= self.config.marking_range)
-        result = {"scan": scan, "t": t, "costmap": None, "marked": None, "blocked": False, "update_ms": None}
+        result = {"scan": scan, "t": t, "costmap": None, "seen_costmap": None, "marked": None, "blocked": False,
+                  "update_ms": None}
         if not valid.any():
             return result
         angles = scan.angles[valid]
@@ -560,16 +571,30 @@ class Sensing:
         began = time.perf_counter()
         marked = marked.copy()
         marked[rows[new], cols[new]] = True
-        data = self.known.data.copy()
-        data[marked] = OCCUPIED
-        costmap = inflate_occupancy(OccupancyMap(data, self.frame), self.config.inflation())
-        result.update(costmap=costmap, marked=marked, update_ms=(time.perf_counter() - began) * 1e3,
-                      blocked=self.blocked(costmap, path_x, path_y))
+        seen = self._costmap(marked)
+        # plan around a margin for the side not seen yet, but replan only when what IS seen blocks the way:
+        # a route planned with the margin then stays clear as the rest of the obstacle comes into view
+        costmap = self._costmap(self._grown(marked)) if self.config.unseen_margin > 0 else seen
+        result.update(costmap=costmap, seen_costmap=seen, marked=marked,
+                      update_ms=(time.perf_counter() - began) * 1e3, blocked=self.blocked(seen, path_x, path_y))
         return result
 
-    def plan(self, costmap: Costmap, stop_xy: Tuple[float, float]) -> Tuple[Reference, float]:
+    def _costmap(self, obstacles: np.ndarray) -> Costmap:
+        data = self.known.data.copy()
+        data[obstacles] = OCCUPIED
+        return inflate_occupancy(OccupancyMap(data, self.frame), self.config.inflation())
+
+    def plan(self, costmap: Costmap, stop_xy: Tuple[float, float], seen_costmap: Optional[Costmap] = None
+             ) -> Tuple[Reference, float]:
+        """A route from ``stop_xy`` to the goal on ``costmap``; on ``seen_costmap`` (the obstacles as seen,
+        without the unseen margin) when the margin closes every way or covers the stop itself."""
         began = time.perf_counter()
-        reference, _ = plan_reference(costmap, stop_xy, self.goal, self.limits, self.config.cost_multiplier)
+        try:
+            reference, _ = plan_reference(costmap, stop_xy, self.goal, self.limits, self.config.cost_multiplier)
+        except (ValueError, afdsc.NoPathError):
+            if seen_costmap is None or seen_costmap is costmap:
+                raise
+            reference, _ = plan_reference(seen_costmap, stop_xy, self.goal, self.limits, self.config.cost_multiplier)
         return reference, (time.perf_counter() - began) * 1e3
 
 
@@ -624,6 +649,7 @@ class MissionRun:
         self.sensing = Sensing(config, room, self.limits)
         self.marked = np.zeros(room.known.shape, bool)
         self.costmap = inflate_occupancy(room.known, config.inflation())
+        self.seen_costmap = self.costmap
         self.track = ReferenceTrack(config.ts)
         self.lidar_every = max(1, int(round(config.lidar.period / config.ts)))
         self.replan_ms: List[float] = []
@@ -689,6 +715,7 @@ class MissionRun:
         if self.first_sight_t is None:
             self.first_sight_t = t
         self.costmap, self.marked = result["costmap"], result["marked"]
+        self.seen_costmap = result["seen_costmap"]
         self.update_ms.append(result["update_ms"])
         if self.log is not None:
             self.log.occupancy_grid(self.log_t0 + t, costmap_as_occupancy(self.costmap.costs), self.frame.resolution,
@@ -706,7 +733,7 @@ class MissionRun:
         self.track.append("brake", brake)
         self.blocked_t.append(tick * self.config.ts)
         stop = (float(brake.x[-1]), float(brake.y[-1]))
-        self._plan_future = self._submit("plan", self.costmap, stop)
+        self._plan_future = self._submit("plan", self.costmap, stop, self.seen_costmap)
 
     def _finish_replan(self) -> None:
         reference, plan_ms = self._plan_future.result()
