@@ -474,9 +474,9 @@ impl Plant {
             }
         }
         let mut total = free;
-        for c in 0..3 {
-            for k in 0..5 {
-                total[k] += slip.contact[c][k] * force[c];
+        for (row, f) in slip.contact.iter().zip(force) {
+            for (t, a) in total.iter_mut().zip(row) {
+                *t += a * f;
             }
         }
         let z_dot = slip.apply_inverse(&total);
