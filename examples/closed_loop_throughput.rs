@@ -8,7 +8,7 @@ use std::time::Instant;
 
 use afdsc::controller::{BatchController, ControllerConfig};
 use afdsc::plant::{Plant, PlantParams};
-use afdsc::simulation::{ClosedLoop, CoreLaw, LoopConfig, ReferenceSample};
+use afdsc::simulation::{ClosedLoop, CoreLaw, LoopConfig, MetricsConfig, ReferenceSample};
 
 fn main() {
     let n: usize = std::env::args().nth(1).map_or(500, |a| a.parse().expect("a number"));
@@ -32,7 +32,7 @@ fn main() {
     let mut best_loop = f64::INFINITY;
     for _ in 0..3 {
         let plant = Plant::new(PlantParams::default(), &vec![[start[0] + 0.05, start[1] - 0.05, start[2] + 0.05]; n]).unwrap();
-        let config = LoopConfig { window: (2.0, 4.0), ..LoopConfig::default() };
+        let config = LoopConfig { metrics: MetricsConfig { window: (2.0, 4.0), ..MetricsConfig::default() }, ..LoopConfig::default() };
         let mut sim = ClosedLoop::new(config, vec![plant], reference.clone(), times.clone()).unwrap();
         let mut controller = BatchController::new(n, ControllerConfig::default()).unwrap();
         let began = Instant::now();

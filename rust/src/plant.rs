@@ -23,6 +23,7 @@
 use nalgebra::{Matrix3, Vector3};
 
 use crate::error::{require_non_negative, require_positive, ParameterError};
+use crate::fastmath;
 
 mod rolling;
 use rolling::RollingModel;
@@ -304,8 +305,23 @@ impl Plant {
     /// Pose of point C of robot i.
     pub fn pose_c(&self, i: usize) -> [f64; 3] {
         let s = &self.states[i];
+        point_c(s, self.params.offset, s[2].sin(), s[2].cos())
+    }
+
+    /// Poses of point C of every robot into `out` (one row per robot). The heading's sine and cosine come
+    /// from [`fastmath::sin_cos`], so that the loop vectorises: within 1.5 ulp of [`Plant::pose_c`].
+    pub fn poses_c(&self, out: &mut [[f64; 3]]) {
         let a = self.params.offset;
-        [s[0] + a * s[2].cos(), s[1] + a * s[2].sin(), s[2]]
+        for (s, pose) in self.states.iter().zip(out.iter_mut()) {
+            let (sin, cos) = fastmath::sin_cos(s[2]);
+            *pose = point_c(s, a, sin, cos);
+        }
+        for (i, pose) in out.iter_mut().enumerate().take(self.states.len()) {
+            let theta = self.states[i][2];
+            if theta.is_nan() || theta.abs() >= fastmath::SIN_COS_RANGE {
+                *pose = self.pose_c(i);
+            }
+        }
     }
 
     /// Advances every robot by `duration` seconds holding `torques[i]` (clipped to the actuator limit)
@@ -498,6 +514,11 @@ impl Plant {
         0.5 * p.mass * (u * u + com_lateral * com_lateral) + 0.5 * i_c * omega * omega
             + 0.5 * p.wheel_inertia * (s[8] * s[8] + s[9] * s[9])
     }
+}
+
+/// Point C, `offset` ahead of the axle midpoint of state `s` along its heading (sine and cosine given).
+fn point_c(s: &State, offset: f64, sin: f64, cos: f64) -> [f64; 3] {
+    [s[0] + offset * cos, s[1] + offset * sin, s[2]]
 }
 
 fn axpy(s: &State, h: f64, k: &State) -> State {

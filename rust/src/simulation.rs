@@ -11,12 +11,13 @@
 //! ```
 //! use afdsc::controller::{BatchController, ControllerConfig};
 //! use afdsc::plant::{Plant, PlantParams};
-//! use afdsc::simulation::{ClosedLoop, CoreLaw, LoopConfig, ReferenceSample};
+//! use afdsc::simulation::{ClosedLoop, CoreLaw, LoopConfig, MetricsConfig, ReferenceSample};
 //! // two robots holding still at the origin for 10 ms
 //! let plant = Plant::new(PlantParams::default(), &[[0.0, 0.0, 0.0]; 2]).unwrap();
 //! let reference = vec![ReferenceSample::default(); 11];
 //! let times: Vec<f64> = (0..11).map(|k| k as f64 * 1e-3).collect();
-//! let config = LoopConfig { window: (0.0, 0.01), ..LoopConfig::default() };
+//! let metrics = MetricsConfig { window: (0.0, 0.01), ..MetricsConfig::default() };
+//! let config = LoopConfig { metrics, ..LoopConfig::default() };
 //! let mut sim = ClosedLoop::new(config, vec![plant], reference, times).unwrap();
 //! let mut controller = BatchController::new(2, ControllerConfig::default()).unwrap();
 //! let mut law = CoreLaw::new(&mut controller, false);
@@ -99,12 +100,37 @@ pub struct LoopConfig {
     /// Wheel radius and half track the odometry believes (contract v1: the nominal ones), m.
     pub wheel_radius: f64,
     pub half_track: f64,
+    pub metrics: MetricsConfig,
+}
+
+/// How [`StreamingMetrics`] judges a run.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MetricsConfig {
     /// Metric window [start, end], s.
     pub window: (f64, f64),
     /// Settling: ‖(e_x, e_y)‖ below this radius to the end, m.
     pub settle_radius: f64,
     /// A run whose ‖(e_x, e_y)‖ ever exceeds this (m), or turns non-finite, is marked diverged.
     pub diverged_error: f64,
+}
+
+impl Default for MetricsConfig {
+    /// Contract v1: [2, 20] s, 1 cm, 1 m.
+    fn default() -> Self {
+        Self { window: (2.0, 20.0), settle_radius: 0.01, diverged_error: 1.0 }
+    }
+}
+
+impl MetricsConfig {
+    pub fn validate(&self) -> Result<(), ParameterError> {
+        require_non_negative("window[0]", self.window.0)?;
+        if self.window.1.is_nan() || self.window.1 <= self.window.0 {
+            return Err(ParameterError::new("window", format!("end must exceed start, got {:?}", self.window)));
+        }
+        require_positive("settle_radius", self.settle_radius)?;
+        require_positive("diverged_error", self.diverged_error)?;
+        Ok(())
+    }
 }
 
 impl Default for LoopConfig {
@@ -117,9 +143,7 @@ impl Default for LoopConfig {
             pose_noise_sigma: [0.5e-3, 0.5e-3, 0.5e-3],
             wheel_radius: 0.06,
             half_track: 0.3,
-            window: (2.0, 20.0),
-            settle_radius: 0.01,
-            diverged_error: 1.0,
+            metrics: MetricsConfig::default(),
         }
     }
 }
@@ -136,13 +160,7 @@ impl LoopConfig {
         }
         require_positive("wheel_radius", self.wheel_radius)?;
         require_positive("half_track", self.half_track)?;
-        require_non_negative("window[0]", self.window.0)?;
-        if self.window.1.is_nan() || self.window.1 <= self.window.0 {
-            return Err(ParameterError::new("window", format!("end must exceed start, got {:?}", self.window)));
-        }
-        require_positive("settle_radius", self.settle_radius)?;
-        require_positive("diverged_error", self.diverged_error)?;
-        Ok(())
+        self.metrics.validate()
     }
 }
 
@@ -188,10 +206,11 @@ pub struct StreamingMetrics {
 }
 
 impl StreamingMetrics {
-    pub fn new(n: usize, config: &LoopConfig) -> Self {
+    /// N runs sampled every `dt` seconds (the period over which each sample's torque is applied).
+    pub fn new(n: usize, config: &MetricsConfig, dt: f64) -> Self {
         Self {
             window: config.window,
-            dt: config.ts,
+            dt,
             settle_radius: config.settle_radius,
             diverged_error: config.diverged_error,
             max_abs: vec![[0.0; 3]; n],
@@ -340,7 +359,7 @@ impl ClosedLoop {
             counts.extend(plant.states().iter().map(|s| encoder_counts(s, config.encoder_ticks)));
         }
         Ok(Self {
-            metrics: StreamingMetrics::new(n, &config),
+            metrics: StreamingMetrics::new(n, &config.metrics, config.ts),
             config,
             plants,
             reference,
@@ -438,7 +457,7 @@ impl ClosedLoop {
         let mut start = 0;
         for plant in &self.plants {
             let rows = start..start + plant.len();
-            pose_of_c(plant.states(), plant.params().offset, &mut self.true_pose[rows.clone()]);
+            plant.poses_c(&mut self.true_pose[rows.clone()]);
             for (s, counts) in plant.states().iter().zip(&mut self.new_counts[rows]) {
                 *counts = encoder_counts(s, self.config.encoder_ticks);
             }
@@ -485,20 +504,6 @@ impl ClosedLoop {
     }
 }
 
-/// Poses of point C (a ahead of the axle midpoint) from plant states.
-fn pose_of_c(states: &[State], offset: f64, out: &mut [[f64; 3]]) {
-    for (s, pose) in states.iter().zip(out.iter_mut()) {
-        let (sin, cos) = fastmath::sin_cos(s[2]);
-        *pose = [s[0] + offset * cos, s[1] + offset * sin, s[2]];
-    }
-    for (s, pose) in states.iter().zip(out.iter_mut()) {
-        if s[2].is_nan() || s[2].abs() >= fastmath::SIN_COS_RANGE {
-            let (sin, cos) = s[2].sin_cos();
-            *pose = [s[0] + offset * cos, s[1] + offset * sin, s[2]];
-        }
-    }
-}
-
 /// Cumulative encoder counts [right, left] of a plant state's wheel angles, down to whole ticks.
 fn encoder_counts(s: &State, ticks: f64) -> [f64; 2] {
     let per_radian = ticks / (2.0 * PI);
@@ -534,7 +539,7 @@ mod tests {
         let (reference, times) = circle(samples);
         let start = reference[0].pose;
         let plant = Plant::new(PlantParams::default(), &vec![[start[0] + 0.02, start[1], start[2]]; robots]).unwrap();
-        let config = LoopConfig { window: (0.5, 1.0), ..LoopConfig::default() };
+        let config = LoopConfig { metrics: MetricsConfig { window: (0.5, 1.0), ..MetricsConfig::default() }, ..LoopConfig::default() };
         ClosedLoop::new(config, vec![plant], reference, times).unwrap()
     }
 
@@ -585,7 +590,7 @@ mod tests {
         assert_eq!(sim.run(&mut wrong, &[[0.0; 3]; 4], None).unwrap_err().argument, "poses");
         assert_eq!(sim.period(), 0);
         assert_eq!(sim.plants()[0].time(), 0.0);
-        let bad = LoopConfig { window: (2.0, 1.0), ..LoopConfig::default() };
+        let bad = LoopConfig { metrics: MetricsConfig { window: (2.0, 1.0), ..MetricsConfig::default() }, ..LoopConfig::default() };
         let (reference, times) = circle(3);
         let plant = Plant::new(PlantParams::default(), &[[0.0; 3]]).unwrap();
         assert_eq!(ClosedLoop::new(bad, vec![plant], reference, times).unwrap_err().argument, "window");
@@ -593,8 +598,8 @@ mod tests {
 
     #[test]
     fn metrics_follow_their_definitions() {
-        let config = LoopConfig { ts: 1.0, window: (1.0, 3.0), settle_radius: 0.5, ..LoopConfig::default() };
-        let mut m = StreamingMetrics::new(1, &config);
+        let config = MetricsConfig { window: (1.0, 3.0), settle_radius: 0.5, ..MetricsConfig::default() };
+        let mut m = StreamingMetrics::new(1, &config, 1.0);
         let errors = [[1.0, 0.0, -0.2], [0.3, 0.0, 0.1], [-0.6, 0.0, 0.0], [0.1, 0.0, 0.0]];
         let torques = [[1.0, -1.0], [2.0, 0.0], [-3.0, 1.0], [0.0, 0.0]];
         for (k, (e, tau)) in errors.iter().zip(&torques).enumerate() {

@@ -9,9 +9,9 @@ use pyo3::types::PyDict;
 use super::arrays::{array2, matrix, rows, table};
 use super::control::BatchController;
 use super::plant::{substeps, Plant};
-use crate::error::ParameterError;
+use crate::error::{require_positive, ParameterError};
 use crate::plant::STATE_LEN;
-use crate::simulation::{self, CoreLaw, LoopConfig, ReferenceSample, TrackingLaw};
+use crate::simulation::{self, CoreLaw, LoopConfig, MetricsConfig, ReferenceSample, TrackingLaw};
 
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<ClosedLoop>()?;
@@ -88,9 +88,7 @@ impl ClosedLoop {
             pose_noise_sigma: [pose_noise_sigma.0, pose_noise_sigma.1, pose_noise_sigma.2],
             wheel_radius,
             half_track,
-            window,
-            settle_radius,
-            diverged_error,
+            metrics: MetricsConfig { window, settle_radius, diverged_error },
         };
         let k = t.len();
         let (pose, velocity, accel) =
@@ -208,9 +206,10 @@ impl StreamingMetrics {
         if n == 0 {
             return Err(ParameterError::new("n", "must be at least 1").into());
         }
-        let config = LoopConfig { ts: dt, window, settle_radius, diverged_error, ..LoopConfig::default() };
-        config.validate().map_err(|e| if e.argument == "ts" { ParameterError::new("dt", e.problem) } else { e })?;
-        Ok(Self { inner: simulation::StreamingMetrics::new(n, &config) })
+        require_positive("dt", dt)?;
+        let config = MetricsConfig { window, settle_radius, diverged_error };
+        config.validate()?;
+        Ok(Self { inner: simulation::StreamingMetrics::new(n, &config, dt) })
     }
 
     /// Sample at `t` (the next at `next_t`): `error` (N, 3) true pose minus reference, heading wrapped;
