@@ -17,7 +17,6 @@ chunk of periods at a time and hands each chunk to the loop; with AFDSC or DSC n
 
 from __future__ import annotations
 
-import math
 from dataclasses import replace
 from typing import Dict, List, Mapping, Tuple
 
@@ -36,8 +35,6 @@ NOISE_CHUNK = 1000
 #: Wheel inertia the slip model needs when a spec turns it on for a scenario without it (the `slip`
 #: scenario's value): a slipping wheel must spin up against something.
 SLIP_WHEEL_INERTIA = 0.002
-#: paper-b50's disturbance: amplitude of the sinusoids (N·m) and σ of the per-period noise (N·m).
-B50_DISTURBANCE = (0.5, 0.2)
 
 
 def plant_for(base: PlantConfig, overrides: Mapping[str, float]) -> PlantConfig:
@@ -61,7 +58,7 @@ def plant_for(base: PlantConfig, overrides: Mapping[str, float]) -> PlantConfig:
 
 
 def disturbance_of(scenario, overrides: Mapping[str, float]) -> Tuple[float, float]:
-    amplitude, noise = B50_DISTURBANCE if scenario.disturbance else (0.0, 0.0)
+    amplitude, noise = scenario_module.B50_DISTURBANCE if scenario.disturbance else (0.0, 0.0)
     return (float(overrides.get("disturbance_amplitude", amplitude)), float(overrides.get("disturbance_noise", noise)))
 
 
@@ -133,9 +130,8 @@ def run(batch: RunBatch) -> Tuple[List[Dict[str, object]], int]:
             g.standard_normal(out=out)
         disturbance = None
         if disturbed:
-            # contract v1's B50 form, scaled: the same draws as disturbance_b50 (0.2 σ) at the default
-            t = ref.t[k:end]
-            base = np.stack([np.sin(2 * math.pi * 0.7 * t), np.cos(2 * math.pi * 1.3 * t)], axis=-1)[None, :, :]
+            # contract v1's B50 form, scaled: the same draws as disturbance_b50 at the default
+            base = scenario_module.disturbance_wave(ref.t[k:end])[None, :, :]
             noise = disturbance_buffer[: n * rows * 2].reshape(n, rows, 2)
             for g, out in zip(rngs["disturbance"], noise):
                 g.standard_normal(out=out)

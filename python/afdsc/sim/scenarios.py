@@ -83,10 +83,20 @@ def scenario(name: str) -> Scenario:
         raise ValueError(f"scenario: unknown {name!r}, expected one of {sorted(SCENARIOS)}") from None
 
 
+#: Contract v1's B50 wheel-torque disturbance: amplitude of the sinusoids and σ of the per-period noise, N·m.
+B50_DISTURBANCE = (0.5, 0.2)
+
+
+def disturbance_wave(t: np.ndarray) -> np.ndarray:
+    """(K, 2) the unit sinusoids of contract v1's B50 disturbance, [sin 2π·0.7 t, cos 2π·1.3 t]."""
+    return np.stack([np.sin(2 * math.pi * 0.7 * t), np.cos(2 * math.pi * 1.3 * t)], axis=-1)
+
+
 def disturbance_b50(t: np.ndarray, rngs: Sequence[np.random.Generator]) -> np.ndarray:
     """(K, N, 2) contract v1's B50 wheel-torque disturbance, noise drawn once per control period."""
-    base = np.stack([0.5 * np.sin(2 * math.pi * 0.7 * t), 0.5 * np.cos(2 * math.pi * 1.3 * t)], axis=-1)
-    noise = np.stack([0.2 * g.standard_normal((len(t), 2)) for g in rngs], axis=1)
+    amplitude, sigma = B50_DISTURBANCE
+    base = amplitude * disturbance_wave(t)
+    noise = np.stack([sigma * g.standard_normal((len(t), 2)) for g in rngs], axis=1)
     return np.ascontiguousarray(base[:, None, :] + noise)
 
 
@@ -304,5 +314,5 @@ def run_command(args: argparse.Namespace) -> int:
 VERB = ("simulate", "run a simulation scenario of the paper's study (contract v1) and write metrics.json + plots",
         add_arguments, run_command)
 
-__all__ = ["CONTRACT", "Run", "SCENARIOS", "Scenario", "VERB", "add_arguments", "parse_seeds", "run_command",
-           "scenario", "simulate", "summary", "write_outputs"]
+__all__ = ["B50_DISTURBANCE", "CONTRACT", "Run", "SCENARIOS", "Scenario", "VERB", "add_arguments", "parse_seeds", "run_command",
+           "disturbance_b50", "disturbance_wave", "scenario", "simulate", "summary", "write_outputs"]
