@@ -39,10 +39,7 @@ def tracking_figures(out_dir: str, t: np.ndarray, pose: np.ndarray, ref_pose: np
                 label="robot" if i == robot else None)
     ax.plot(pose[0, robot, 0], pose[0, robot, 1], "go", label="start")
     ax.set_aspect("equal")
-    ax.set_xlabel("x (m)")
-    ax.set_ylabel("y (m)")
-    ax.set_title(title, fontsize=8)
-    ax.legend(fontsize=8)
+    _label(ax, "x (m)", "y (m)", title, grid=False)
     written.append(save_figure(fig, out_dir, "path.png"))
 
     fig, axes = plt.subplots(3, 1, figsize=(8, 7), sharex=True)
@@ -64,11 +61,7 @@ def tracking_figures(out_dir: str, t: np.ndarray, pose: np.ndarray, ref_pose: np
     if limit is not None:
         for sign in (-1, 1):
             ax.axhline(sign * limit, color="r", lw=0.6, ls=":")
-    ax.set_xlabel("t (s)")
-    ax.set_ylabel("wheel torque (N·m)")
-    ax.set_title(title, fontsize=8)
-    ax.legend(fontsize=8)
-    ax.grid(alpha=0.3)
+    _label(ax, "t (s)", "wheel torque (N·m)", title)
     written.append(save_figure(fig, out_dir, "torques.png"))
 
     if c3 is not None:
@@ -81,13 +74,19 @@ def tracking_figures(out_dir: str, t: np.ndarray, pose: np.ndarray, ref_pose: np
             smooth = np.convolve(np.nan_to_num(c3[:, robot, i]), kernel, mode="same")
             ax.plot(t[width:-width], smooth[width:-width], lw=1.2, color=line.get_color(),
                     label=f"{label} ({width}-period mean)")
-        ax.set_xlabel("t (s)")
-        ax.set_ylabel("reaching gain c3")
-        ax.set_title(title, fontsize=8)
-        ax.legend(fontsize=8)
-        ax.grid(alpha=0.3)
+        _label(ax, "t (s)", "reaching gain c3", title)
         written.append(save_figure(fig, out_dir, "c3.png"))
     return written
+
+
+def _label(ax, xlabel: str, ylabel: str, title: str, grid: bool = True) -> None:
+    """Axis labels, a small title and legend, and (by default) a light grid: every tracking figure's look."""
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
+    ax.set_title(title, fontsize=8)
+    ax.legend(fontsize=8)
+    if grid:
+        ax.grid(alpha=0.3)
 
 
 def save_figure(fig, out_dir: str, name: str) -> str:
