@@ -11,7 +11,7 @@ PACKAGE = Path(afdsc.__file__).parent
 
 # floor of each module (sub-packages by their prefix); the command and the experiment sit on top
 FLOORS = {
-    "afdsc._core": 0,
+    "afdsc._core": 0, "afdsc.checks": 0,
     "afdsc.references": 1, "afdsc.maps": 1, "afdsc.protocol": 1, "afdsc.metrics": 1, "afdsc.plots": 1,
     "afdsc.log_mcap": 1, "afdsc.mission_plots": 1,
     "afdsc.sim": 2, "afdsc.planning": 2, "afdsc.robot_io": 2,

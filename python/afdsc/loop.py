@@ -36,6 +36,8 @@ from typing import Callable, Optional, Sequence
 
 import numpy as np
 
+from afdsc import checks
+
 try:  # Python 3.8 has typing.Protocol
     from typing import Protocol
 except ImportError:  # pragma: no cover
@@ -228,12 +230,8 @@ class OdometryConfig:
     bias_time_constant: float = 2.0
 
     def __post_init__(self) -> None:
-        for name in ("wheel_radius", "half_track", "bias_time_constant"):
-            value = getattr(self, name)
-            if not (math.isfinite(value) and value > 0):
-                raise ValueError(f"{name}: must be finite and > 0, got {value}")
-        if not (math.isfinite(self.offset) and self.offset >= 0):
-            raise ValueError(f"offset: must be finite and >= 0, got {self.offset}")
+        checks.positive(self, "wheel_radius", "half_track", "bias_time_constant")
+        checks.non_negative(self, "offset")
         if not (isinstance(self.encoder_ticks, int) and self.encoder_ticks > 0):
             raise ValueError(f"encoder_ticks: must be a positive integer, got {self.encoder_ticks!r}")
         if not 0.0 <= self.gyro_weight <= 1.0:

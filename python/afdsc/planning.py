@@ -20,7 +20,7 @@ from typing import List, Optional, Sequence, Tuple
 import numpy as np
 from scipy.interpolate import splev, splprep
 
-from afdsc import _core
+from afdsc import _core, checks
 from afdsc.maps.costmap import MAX_FREE, Costmap, InflationConfig, inflate_occupancy
 from afdsc.maps.rosmap import read_rosmap
 from afdsc.references import Reference, point_c_states
@@ -37,12 +37,8 @@ class MotionLimits:
     dt: float = 0.01
 
     def __post_init__(self) -> None:
-        for name in ("max_speed", "max_acceleration", "max_yaw_rate", "dt"):
-            value = getattr(self, name)
-            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
-                raise ValueError(f"{name}: must be finite and > 0, got {value!r}")
-        if not (isinstance(self.offset, (int, float)) and math.isfinite(self.offset) and self.offset >= 0):
-            raise ValueError(f"offset: must be finite and >= 0, got {self.offset!r}")
+        checks.positive(self, "max_speed", "max_acceleration", "max_yaw_rate", "dt")
+        checks.non_negative(self, "offset")
 
 
 @dataclass(frozen=True)

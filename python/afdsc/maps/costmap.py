@@ -10,13 +10,13 @@ is SciPy's exact Euclidean one.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from typing import Optional
 
 import numpy as np
 from scipy.ndimage import distance_transform_edt
 
+from afdsc import checks
 from afdsc.maps.frame import MapFrame
 from afdsc.maps.rosmap import OccupancyMap, UNKNOWN as OCCUPANCY_UNKNOWN
 
@@ -38,10 +38,7 @@ class InflationConfig:
     inflate_unknown: bool = False
 
     def __post_init__(self) -> None:
-        for name in ("inscribed_radius", "inflation_radius", "cost_scaling_factor"):
-            value = getattr(self, name)
-            if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0):
-                raise ValueError(f"{name}: must be finite and >= 0, got {value!r}")
+        checks.non_negative(self, "inscribed_radius", "inflation_radius", "cost_scaling_factor")
         if self.inflation_radius < self.inscribed_radius:
             raise ValueError(
                 f"inflation_radius: must be >= inscribed_radius ({self.inscribed_radius}), got {self.inflation_radius}"

@@ -15,7 +15,6 @@ tuning starts from, ``tuned_gains.json`` beside this file holds the tuned ones.
 from __future__ import annotations
 
 import json
-import math
 import os
 from dataclasses import dataclass
 from typing import Dict, Optional
@@ -23,6 +22,7 @@ from typing import Dict, Optional
 import numpy as np
 
 import afdsc
+from afdsc import checks
 from afdsc.references import wrap_angle
 
 KINDS = ("afdsc", "dsc", "smc", "kanayama")
@@ -88,9 +88,7 @@ class NominalModel:
     com_offset: float = 0.05
 
     def __post_init__(self) -> None:
-        for name in ("mass", "inertia", "wheel_radius", "half_track", "offset"):
-            if not getattr(self, name) > 0:
-                raise ValueError(f"{name}: must be > 0, got {getattr(self, name)}")
+        checks.positive(self, "mass", "inertia", "wheel_radius", "half_track", "offset")
 
     def robot(self) -> "afdsc.Robot":
         return afdsc.Robot(mass=self.mass, inertia=self.inertia, wheel_radius=self.wheel_radius,

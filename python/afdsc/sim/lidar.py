@@ -22,6 +22,8 @@ from typing import Optional, Sequence, Tuple
 
 import numpy as np
 
+from afdsc import checks
+
 
 @dataclass(frozen=True)
 class LidarConfig:
@@ -37,14 +39,10 @@ class LidarConfig:
     def __post_init__(self) -> None:
         if not (isinstance(self.beams, int) and self.beams > 0):
             raise ValueError(f"beams: must be a positive integer, got {self.beams!r}")
-        for name in ("range_min", "range_max", "rate_hz"):
-            value = getattr(self, name)
-            if not (math.isfinite(value) and value > 0):
-                raise ValueError(f"{name}: must be finite and > 0, got {value}")
+        checks.positive(self, "range_min", "range_max", "rate_hz")
         if not self.range_min < self.range_max:
             raise ValueError(f"range_min: must be < range_max ({self.range_max}), got {self.range_min}")
-        if not (math.isfinite(self.noise_sigma) and self.noise_sigma >= 0):
-            raise ValueError(f"noise_sigma: must be finite and >= 0, got {self.noise_sigma}")
+        checks.non_negative(self, "noise_sigma")
         if not math.isfinite(self.mount_offset):
             raise ValueError(f"mount_offset: must be finite, got {self.mount_offset}")
 

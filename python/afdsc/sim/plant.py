@@ -10,13 +10,12 @@ STM32 emulator drives.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, replace
 from typing import Optional, Sequence, Tuple
 
 import numpy as np
 
-from afdsc import _core
+from afdsc import _core, checks
 
 try:  # Python 3.8 has typing.Protocol
     from typing import Protocol
@@ -87,14 +86,8 @@ class PlantConfig:
     traction: Optional[Traction] = None
 
     def __post_init__(self) -> None:
-        for name in ("mass", "wheel_radius", "half_track", "torque_limit", "coulomb_smoothing"):
-            value = getattr(self, name)
-            if not (math.isfinite(value) and value > 0):
-                raise ValueError(f"{name}: must be finite and > 0, got {value}")
-        for name in ("offset", "com_offset", "rolling_resistance", "gravity", "wheel_inertia"):
-            value = getattr(self, name)
-            if not (math.isfinite(value) and value >= 0):
-                raise ValueError(f"{name}: must be finite and >= 0, got {value}")
+        checks.positive(self, "mass", "wheel_radius", "half_track", "torque_limit", "coulomb_smoothing")
+        checks.non_negative(self, "offset", "com_offset", "rolling_resistance", "gravity", "wheel_inertia")
         if len(self.viscous) != 2 or min(self.viscous) < 0:
             raise ValueError(f"viscous: expected 2 values >= 0, got {self.viscous}")
         if self.inertia is not None and not self.inertia > self.mass * self.com_offset**2:

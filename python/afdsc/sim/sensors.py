@@ -18,6 +18,8 @@ from typing import Sequence
 
 import numpy as np
 
+from afdsc import checks
+
 STREAMS = ("pose", "disturbance", "imu")
 
 
@@ -30,10 +32,7 @@ class SensorConfig:
     imu_bias_sigma: float = 0.001
 
     def __post_init__(self) -> None:
-        for name in ("pose_noise_m", "pose_noise_rad", "imu_noise", "imu_bias_sigma"):
-            value = getattr(self, name)
-            if not (math.isfinite(value) and value >= 0):
-                raise ValueError(f"{name}: must be finite and >= 0, got {value}")
+        checks.non_negative(self, "pose_noise_m", "pose_noise_rad", "imu_noise", "imu_bias_sigma")
         if not (isinstance(self.encoder_ticks, int) and self.encoder_ticks > 0):
             raise ValueError(f"encoder_ticks: must be a positive integer, got {self.encoder_ticks}")
 
