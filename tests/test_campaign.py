@@ -239,6 +239,7 @@ def test_batch_equals_the_simulators_own_loop(monkeypatch, scenario, controller,
 
 
 def test_closed_loop_rejects_bad_input_and_keeps_its_state():
+    import afdsc
     from afdsc import _core
     from afdsc.sim.plant import Plant, contract_v1
 
@@ -246,7 +247,7 @@ def test_closed_loop_rejects_bad_input_and_keeps_its_state():
     t = np.arange(5) * 1e-3
     zeros = np.zeros((5, 3))
     loop = _core.ClosedLoop([plant.core], t, zeros, zeros, zeros, window=(0.0, 0.004))
-    controller = __import__("afdsc").BatchController(2)
+    controller = afdsc.BatchController(2)
     with pytest.raises(ValueError, match="pose_noise"):
         loop.run(controller, np.zeros((3, 3)))
     with pytest.raises(ValueError, match="disturbance"):

@@ -42,6 +42,7 @@ import yaml
 from scipy.ndimage import distance_transform_edt
 
 import afdsc
+from afdsc import checks
 from afdsc.log_mcap import DeferredLog, McapLog
 from afdsc.loop import (DeadlineStats, FixedRateLoop, LoopConfig, Odometry, OdometryConfig, OdometrySource,
                         RobotState)
@@ -117,10 +118,10 @@ class MissionConfig:
     costmap's inscribed radius; ``inflation_radius``/``cost_scaling``: Nav2's inflation layer;
     ``marking_range``: lidar echoes farther than this are not marked (Nav2's obstacle_max_range, 2.5 m);
     ``known_margin``: echoes this close to a mapped obstacle are the mapped obstacle (range noise on walls
-    is not a new obstacle); ``unseen_margin``: routes are planned as if each newly seen obstacle extended this
-    much beyond what the lidar has shown of it (its far side is not seen yet), while a route is judged blocked
-    only by what has been seen (so it stays valid as the rest comes into view); ``goal_tolerance``: reached when the robot's centre stops this close to the
-    goal; ``settle_time``: the run goes on this long after the reference ends; ``log_every``: ticks
+    is not a new obstacle); ``unseen_margin``: routes are planned as if each newly seen obstacle extended
+    this much beyond what the lidar has shown of it (its far side is not seen yet), while a route is judged
+    blocked only by what has been seen (so it stays valid as the rest comes into view); ``goal_tolerance``:
+    reached when the robot's centre stops this close to the goal; ``settle_time``: the run goes on this long after the reference ends; ``log_every``: ticks
     between logged odometry/torque samples. Real-time runs only: ``sensing_worker`` "process" (default:
     lidar, costmap and replanning in a worker process, off the loop's GIL) or "thread";
     ``switch_interval``: ``sys.setswitchinterval`` while the loop runs (None: Python's 5 ms, which showed
@@ -155,16 +156,11 @@ class MissionConfig:
     def __post_init__(self) -> None:
         if self.case not in CASE_MASS:
             raise ValueError(f"case: expected one of {sorted(CASE_MASS)}, got {self.case!r}")
-        for name in ("rate_hz", "robot_radius", "cost_scaling", "max_speed", "max_acceleration", "max_yaw_rate",
-                     "turn_acceleration", "marking_range", "goal_tolerance"):
-            value = getattr(self, name)
-            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
-                raise ValueError(f"{name}: must be finite and > 0, got {value!r}")
+        checks.positive(self, "rate_hz", "robot_radius", "cost_scaling", "max_speed", "max_acceleration", "max_yaw_rate",
+                        "turn_acceleration", "marking_range", "goal_tolerance")
         if self.inflation_radius < self.robot_radius:
             raise ValueError(f"inflation_radius: must be >= robot_radius ({self.robot_radius}), got {self.inflation_radius}")
-        for name in ("known_margin", "unseen_margin", "settle_time", "timeout_margin", "cost_multiplier"):
-            if not getattr(self, name) >= 0:
-                raise ValueError(f"{name}: must be >= 0, got {getattr(self, name)}")
+        checks.non_negative(self, "known_margin", "unseen_margin", "settle_time", "timeout_margin", "cost_multiplier")
         if self.sensing_worker not in ("process", "thread"):
             raise ValueError(f"sensing_worker: expected 'process' or 'thread', got {self.sensing_worker!r}")
         if self.switch_interval is not None and not (0 < self.switch_interval <= 0.1):
@@ -547,8 +543,6 @@ class Sensing:
     def _grown(self, marked: np.ndarray) -> np.ndarray:
         """The marked cells and those within ``unseen_margin`` of them: an obstacle seen from one side
         is assumed to extend that far beyond what the lidar has shown of it."""
-        if self.config.unseen_margin <= 0 or not marked.any():
-            return marked
         return distance_transform_edt(~marked, sampling=self.frame.resolution) <= self.config.unseen_margin
 
     def sense(self, t: float, pose_c: np.ndarray, path_x: np.ndarray, path_y: np.ndarray, marked: np.ndarray) -> dict:
@@ -825,7 +819,8 @@ class MissionRun:
             torque=np.array(s["torque"]).reshape(-1, 2), planned=self.planned, replanned=self.replanned,
             driven_centre=centres, replan_ms=self.replan_ms, costmap_update_ms=self.update_ms,
             first_sight_t=self.first_sight_t, back_on_route_t=back, blocked_t=self.blocked_t,
-            first_route_t=first_route, reached_goal=final <= self.config.goal_tolerance, final_distance=final, collisions=collisions,
+            first_route_t=first_route, reached_goal=final <= self.config.goal_tolerance, final_distance=final,
+            collisions=collisions,
             min_clearance=float(clearance.min()) if len(clearance) else math.inf, loop=loop_stats,
             pose_source=pose_source, obstacle_cells=int(self.marked.sum()), link=link, scheduling=scheduling)
 
