@@ -283,3 +283,113 @@ def plan(
     goal_tolerance: float = 0.0,
     max_expansions: Optional[int] = None,
 ) -> PlanResult: ...
+def inflate(
+    costs: npt.NDArray[np.uint8],
+    resolution: float,
+    *,
+    inscribed_radius: float,
+    inflation_radius: float,
+    cost_scaling_factor: float,
+    inflate_unknown: bool = False,
+) -> npt.NDArray[np.uint8]:
+    """Nav2's inflation of the lethal (254) cells of a costmap (exact Euclidean distances)."""
+
+class LayeredCostmap:
+    """A map's static layer, an obstacle layer of marked cells, and two inflated outputs: ``seen()`` (map and
+    marks) and ``planning()`` (map and marks grown by ``unseen_margin``), updated in windows as scans fold in."""
+
+    def __init__(
+        self,
+        static_costs: npt.NDArray[np.uint8],
+        resolution: float,
+        origin: Sequence[float],
+        *,
+        inscribed_radius: float,
+        inflation_radius: float,
+        cost_scaling_factor: float,
+        known_margin: float,
+        unseen_margin: float,
+        inflate_unknown: bool = False,
+    ) -> None: ...
+    def fold_scan(
+        self,
+        x: float,
+        y: float,
+        angle_start: float,
+        angle_increment: float,
+        ranges: npt.NDArray[np.float64],
+        range_min: float,
+        marking_range: float,
+    ) -> Tuple[int, int]:
+        """Folds a scan in (world-frame beam angles); returns (echoes in the grid, cells newly marked)."""
+    def fold_cells(self, cells: npt.NDArray[np.int64]) -> int:
+        """Marks (K, 2) (row, col) cells; returns how many were newly marked."""
+    def seen(self) -> npt.NDArray[np.uint8]: ...
+    def planning(self) -> npt.NDArray[np.uint8]: ...
+    def marked(self) -> npt.NDArray[np.bool_]: ...
+    @property
+    def marked_count(self) -> int: ...
+    @property
+    def shape(self) -> Tuple[int, int]: ...
+
+class Route:
+    """What ``plan_route`` made: the grid search, the polyline and curve (world), the reference unicycle."""
+
+    @property
+    def path(self) -> npt.NDArray[np.int64]: ...
+    @property
+    def cost(self) -> float: ...
+    @property
+    def expansions(self) -> int: ...
+    @property
+    def goal(self) -> Tuple[int, int]: ...
+    @property
+    def corners(self) -> npt.NDArray[np.float64]: ...
+    @property
+    def curve(self) -> npt.NDArray[np.float64]: ...
+    @property
+    def t(self) -> npt.NDArray[np.float64]: ...
+    @property
+    def x(self) -> npt.NDArray[np.float64]: ...
+    @property
+    def y(self) -> npt.NDArray[np.float64]: ...
+    @property
+    def theta(self) -> npt.NDArray[np.float64]: ...
+    @property
+    def v(self) -> npt.NDArray[np.float64]: ...
+    @property
+    def omega(self) -> npt.NDArray[np.float64]: ...
+    @property
+    def dv(self) -> npt.NDArray[np.float64]: ...
+    @property
+    def domega(self) -> npt.NDArray[np.float64]: ...
+    @property
+    def motion_start(self) -> int: ...
+    @property
+    def departure(self) -> str:
+        """ "rest", "turn" (in place, then the curve) or "moving"."""
+
+def plan_route(
+    costs: npt.NDArray[np.uint8],
+    resolution: float,
+    origin: Sequence[float],
+    start: Sequence[float],
+    goal: Sequence[float],
+    *,
+    theta: Optional[float] = None,
+    v: float = 0.0,
+    omega: float = 0.0,
+    max_speed: float,
+    max_acceleration: float,
+    max_yaw_rate: float,
+    max_yaw_acceleration: float,
+    dt: float,
+    diagonal: bool = True,
+    cost_multiplier: float = 2.0,
+    allow_unknown: bool = False,
+    goal_tolerance: float = 0.0,
+    max_expansions: Optional[int] = None,
+    spacing: float = 0.005,
+    slack: float = 0.05,
+) -> Route:
+    """A* → shortcut → clothoid corners → time law → the reference unicycle every ``dt`` (world frame)."""

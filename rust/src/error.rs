@@ -56,8 +56,9 @@ pub fn require_finite(argument: &str, values: &[f64]) -> Result<(), ParameterErr
     }
 }
 
-/// Why `astar::plan` returned no path. `OutsideMap`, `Blocked` and `InvalidArgument` are the caller's
-/// mistakes; `NoPath` and `ExpansionLimit` are answers about the map.
+/// Why `astar::plan` returned no path, or `route::plan_route` no route. `OutsideMap`, `Blocked` and
+/// `InvalidArgument` are the caller's mistakes; `NoPath`, `ExpansionLimit` and `Infeasible` are answers
+/// about the map.
 #[derive(Debug, Clone, PartialEq, Error)]
 pub enum PlanError {
     #[error(transparent)]
@@ -85,4 +86,7 @@ pub enum PlanError {
     },
     #[error("gave up after {limit} expansions (max_expansions) before reaching the goal")]
     ExpansionLimit { limit: usize },
+    /// A path exists but no reference along it meets the motion limits from the start state.
+    #[error("{0}")]
+    Infeasible(String),
 }

@@ -5,11 +5,13 @@
 
 pub mod astar;
 pub mod controller;
+pub mod costmap;
 pub mod error;
 pub mod fastmath;
 pub mod fuzzy;
 pub mod model;
 pub mod plant;
+pub mod route;
 pub mod simulation;
 
 #[cfg(feature = "python")]

@@ -8,6 +8,7 @@ use crate::error::{ParameterError, PlanError};
 
 mod arrays;
 mod control;
+mod navigation;
 mod planning;
 mod plant;
 mod simulation;
@@ -35,7 +36,7 @@ impl From<PlanError> for PyErr {
     fn from(error: PlanError) -> Self {
         let message = error.to_string();
         match error {
-            PlanError::NoPath { .. } => NoPathError::new_err(message),
+            PlanError::NoPath { .. } | PlanError::Infeasible(_) => NoPathError::new_err(message),
             PlanError::ExpansionLimit { .. } => ExpansionLimitError::new_err(message),
             PlanError::InvalidArgument(_) | PlanError::OutsideMap { .. } | PlanError::Blocked { .. } => {
                 PyValueError::new_err(message)
@@ -53,6 +54,7 @@ fn core_module(m: &Bound<'_, PyModule>) -> PyResult<()> {
     control::register(m)?;
     plant::register(m)?;
     planning::register(m)?;
+    navigation::register(m)?;
     simulation::register(m)?;
     m.add("NoPathError", m.py().get_type::<NoPathError>())?;
     m.add("ExpansionLimitError", m.py().get_type::<ExpansionLimitError>())?;

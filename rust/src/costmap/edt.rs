@@ -1,0 +1,191 @@
+//! The exact Euclidean distance transform of a boolean grid (Felzenszwalb & Huttenlocher 2012, "Distance
+//! Transforms of Sampled Functions"): squared distances in cells from every cell to the nearest feature
+//! cell, in time linear in the number of cells, over a rectangular window of a larger grid.
+
+/// Squared distance (cells²) standing for "no feature in the window".
+pub const FAR: f64 = 1e18;
+
+/// A rectangle of cells: rows `row0..row1`, columns `col0..col1` (half-open).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Window {
+    pub row0: usize,
+    pub row1: usize,
+    pub col0: usize,
+    pub col1: usize,
+}
+
+impl Window {
+    /// The whole `rows × cols` grid.
+    pub fn full(rows: usize, cols: usize) -> Self {
+        Self {
+            row0: 0,
+            row1: rows,
+            col0: 0,
+            col1: cols,
+        }
+    }
+
+    /// This window grown by `pad` cells on every side, clipped to a `rows × cols` grid.
+    pub fn grown(&self, pad: usize, rows: usize, cols: usize) -> Self {
+        Self {
+            row0: self.row0.saturating_sub(pad),
+            row1: (self.row1 + pad).min(rows),
+            col0: self.col0.saturating_sub(pad),
+            col1: (self.col1 + pad).min(cols),
+        }
+    }
+
+    pub fn rows(&self) -> usize {
+        self.row1 - self.row0
+    }
+
+    pub fn cols(&self) -> usize {
+        self.col1 - self.col0
+    }
+
+    pub fn len(&self) -> usize {
+        self.rows() * self.cols()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+}
+
+/// Reusable buffers of the transform, so a costmap update allocates nothing once warmed up.
+#[derive(Debug, Default, Clone)]
+pub struct Edt {
+    /// Squared distances of the last window, row-major within it.
+    pub out: Vec<f64>,
+    column: Vec<f64>,
+    envelope: Vec<usize>,
+    bounds: Vec<f64>,
+    line: Vec<f64>,
+}
+
+impl Edt {
+    /// Squared distances from each cell of `window` to the nearest cell of the window where `feature`
+    /// (called with the grid's row-major index) is true; [`FAR`] where there is none. The result, row-major
+    /// over the window, is in `self.out`.
+    pub fn run(&mut self, window: Window, grid_cols: usize, feature: impl Fn(usize) -> bool) {
+        let (rows, cols) = (window.rows(), window.cols());
+        self.out.clear();
+        self.out.resize(rows * cols, FAR);
+        if rows == 0 || cols == 0 {
+            return;
+        }
+        // pass 1, along each column: the 1-D distance to the nearest feature in that column, squared
+        self.column.resize(rows, 0.0);
+        for c in 0..cols {
+            let mut last: Option<usize> = None;
+            for r in 0..rows {
+                if feature((window.row0 + r) * grid_cols + window.col0 + c) {
+                    last = Some(r);
+                }
+                self.column[r] = last.map_or(f64::INFINITY, |l| (r - l) as f64);
+            }
+            let mut next: Option<usize> = None;
+            for r in (0..rows).rev() {
+                if self.column[r] == 0.0 {
+                    next = Some(r);
+                }
+                let below = next.map_or(f64::INFINITY, |n| (n - r) as f64);
+                let d = self.column[r].min(below);
+                self.out[r * cols + c] = if d.is_finite() { d * d } else { FAR };
+            }
+        }
+        // pass 2, along each row: the lower envelope of the parabolas (q − p)² + f(p)
+        self.line.resize(cols, 0.0);
+        self.envelope.resize(cols, 0);
+        self.bounds.resize(cols + 1, 0.0);
+        for r in 0..rows {
+            let row = &mut self.out[r * cols..(r + 1) * cols];
+            self.line.copy_from_slice(row);
+            let f = &self.line;
+            let (v, z) = (&mut self.envelope, &mut self.bounds);
+            let mut k = 0usize;
+            v[0] = 0;
+            z[0] = f64::NEG_INFINITY;
+            z[1] = f64::INFINITY;
+            for q in 1..cols {
+                let fq = f[q] + (q * q) as f64;
+                let mut s;
+                loop {
+                    let p = v[k];
+                    s = (fq - (f[p] + (p * p) as f64)) / (2.0 * (q - p) as f64);
+                    if s > z[k] {
+                        break;
+                    }
+                    k -= 1; // z[0] is −∞, so k never goes below 0
+                }
+                k += 1;
+                v[k] = q;
+                z[k] = s;
+                z[k + 1] = f64::INFINITY;
+            }
+            let mut k = 0usize;
+            for (q, value) in row.iter_mut().enumerate() {
+                while z[k + 1] < q as f64 {
+                    k += 1;
+                }
+                let p = v[k];
+                let dq = q.abs_diff(p) as f64;
+                *value = (dq * dq + f[p]).min(FAR);
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn brute(mask: &[bool], rows: usize, cols: usize, w: Window) -> Vec<f64> {
+        let mut out = vec![FAR; w.len()];
+        for r in w.row0..w.row1 {
+            for c in w.col0..w.col1 {
+                let mut best = FAR;
+                for fr in w.row0..w.row1 {
+                    for fc in w.col0..w.col1 {
+                        if mask[fr * cols + fc] {
+                            let d = (r.abs_diff(fr).pow(2) + c.abs_diff(fc).pow(2)) as f64;
+                            best = best.min(d);
+                        }
+                    }
+                }
+                out[(r - w.row0) * w.cols() + c - w.col0] = best;
+            }
+        }
+        let _ = rows;
+        out
+    }
+
+    #[test]
+    fn matches_brute_force_on_random_masks_and_windows() {
+        let mut state = 11u64;
+        let mut next = move || {
+            state = state
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            state >> 33
+        };
+        let mut edt = Edt::default();
+        for round in 0..60 {
+            let (rows, cols) = (1 + (next() % 23) as usize, 1 + (next() % 29) as usize);
+            let density = [1, 5, 30, 90][round % 4];
+            let mask: Vec<bool> = (0..rows * cols).map(|_| next() % 100 < density).collect();
+            let r0 = (next() as usize) % rows;
+            let c0 = (next() as usize) % cols;
+            let w = Window {
+                row0: r0,
+                row1: r0 + 1 + (next() as usize) % (rows - r0),
+                col0: c0,
+                col1: c0 + 1 + (next() as usize) % (cols - c0),
+            };
+            edt.run(w, cols, |i| mask[i]);
+            assert_eq!(edt.out, brute(&mask, rows, cols, w), "round {round}");
+            edt.run(Window::full(rows, cols), cols, |i| mask[i]);
+            assert_eq!(edt.out, brute(&mask, rows, cols, Window::full(rows, cols)));
+        }
+    }
+}

@@ -1,0 +1,183 @@
+//! The costmap's tests: the inflation against brute-force distances, and the layered costmap's windowed
+//! updates against inflating the whole map again.
+
+use super::*;
+
+fn rng(seed: u64) -> impl FnMut() -> u64 {
+    let mut state = seed;
+    move || {
+        state = state
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        state >> 33
+    }
+}
+
+fn inflation() -> Inflation {
+    Inflation {
+        inscribed_radius: 0.3,
+        inflation_radius: 0.55,
+        cost_scaling_factor: 3.0,
+        inflate_unknown: false,
+    }
+}
+
+#[test]
+fn inflation_matches_brute_force_distances() {
+    let mut next = rng(3);
+    let (rows, cols, res) = (31, 47, 0.05);
+    let base: Vec<u8> = (0..rows * cols)
+        .map(|_| match next() % 100 {
+            0..=2 => LETHAL,
+            3..=7 => UNKNOWN,
+            _ => 0,
+        })
+        .collect();
+    let out = inflate(&base, rows, cols, res, &inflation()).unwrap();
+    for r in 0..rows {
+        for c in 0..cols {
+            let mut best = f64::INFINITY;
+            for (i, &v) in base.iter().enumerate() {
+                if v == LETHAL {
+                    let (dr, dc) = ((i / cols) as f64 - r as f64, (i % cols) as f64 - c as f64);
+                    best = best.min((dr * dr + dc * dc).sqrt() * res);
+                }
+            }
+            let inflated = if best.is_finite() { inflation().cost(best) } else { 0 };
+            let expected = combine(base[r * cols + c], inflated, false);
+            assert_eq!(out[r * cols + c], expected, "cell ({r}, {c}) at {best} m");
+        }
+    }
+    // the cost falls with distance, 254 on an obstacle, 253 within the inscribed radius, 0 beyond
+    let inflation = inflation();
+    assert_eq!(inflation.cost(0.0), LETHAL);
+    assert_eq!(inflation.cost(0.3), INSCRIBED);
+    assert_eq!(inflation.cost(0.56), 0);
+    assert_eq!(inflation.cost(0.4), (252.0 * (-3.0f64 * 0.1).exp()).floor() as u8);
+}
+
+#[test]
+fn inflate_rejects_bad_arguments() {
+    assert!(inflate(&[0; 6], 2, 2, 0.05, &inflation()).is_err());
+    assert!(inflate(&[0; 4], 2, 2, 0.0, &inflation()).is_err());
+    let wrong = Inflation {
+        inflation_radius: 0.1,
+        ..inflation()
+    };
+    assert!(inflate(&[0; 4], 2, 2, 0.05, &wrong)
+        .unwrap_err()
+        .to_string()
+        .contains("inflation_radius"));
+}
+
+/// The outputs a whole-map computation gives for `marks` (what the windowed updates must equal).
+fn from_scratch(base: &[u8], marks: &[bool], rows: usize, cols: usize, res: f64, margin: f64) -> (Vec<u8>, Vec<u8>) {
+    let mut seen_base = base.to_vec();
+    for (i, &m) in marks.iter().enumerate() {
+        if m {
+            seen_base[i] = LETHAL;
+        }
+    }
+    let seen = inflate(&seen_base, rows, cols, res, &inflation()).unwrap();
+    let mut edt = edt::Edt::default();
+    edt.run(Window::full(rows, cols), cols, |i| marks[i]);
+    let mut grown_base = base.to_vec();
+    for (i, &d2) in edt.out.iter().enumerate() {
+        if d2 < edt::FAR && d2.sqrt() * res <= margin {
+            grown_base[i] = LETHAL;
+        }
+    }
+    (seen, inflate(&grown_base, rows, cols, res, &inflation()).unwrap())
+}
+
+#[test]
+fn folding_marks_in_windows_equals_recomputing_the_whole_map() {
+    let mut next = rng(17);
+    let mut partial = 0;
+    for round in 0..12 {
+        let (rows, cols, res) = (60 + (next() % 80) as usize, 90 + (next() % 100) as usize, 0.05);
+        let mut base = vec![0u8; rows * cols];
+        for c in 0..cols {
+            base[c] = LETHAL;
+            base[(rows - 1) * cols + c] = LETHAL;
+        }
+        for (i, cell) in base.iter_mut().enumerate() {
+            if next().is_multiple_of(50) {
+                *cell = if i % 2 == 0 { UNKNOWN } else { LETHAL };
+            }
+        }
+        let margin = [0.0, 0.1, 0.2][round % 3];
+        let frame = MapFrame::new(res, [0.0, 0.0, 0.0]).unwrap();
+        let mut layered = LayeredCostmap::new(base.clone(), rows, cols, frame, inflation(), 0.1, margin).unwrap();
+        let mut marks = vec![false; rows * cols];
+        for _ in 0..6 {
+            // a cluster of echoes somewhere, some outside the grid
+            let (r0, c0) = ((next() % rows as u64) as i64, (next() % cols as u64) as i64);
+            let cells: Vec<(i64, i64)> = (0..(1 + next() % 30))
+                .map(|_| (r0 + (next() % 9) as i64 - 4, c0 + (next() % 9) as i64 - 4))
+                .collect();
+            let result = layered.fold_cells(&cells);
+            let mut fresh = 0;
+            for &(r, c) in &cells {
+                if r >= 0 && c >= 0 && (r as usize) < rows && (c as usize) < cols {
+                    let i = r as usize * cols + c as usize;
+                    if !layered.explained(i) && !marks[i] {
+                        marks[i] = true;
+                        fresh += 1;
+                    }
+                }
+            }
+            assert_eq!(result.new_cells, fresh);
+            if let Some(window) = result.window {
+                partial += usize::from(window.len() < rows * cols / 2);
+            }
+            assert_eq!(layered.marked(), &marks[..]);
+            let (seen, planning) = from_scratch(&base, &marks, rows, cols, res, margin);
+            assert_eq!(layered.seen(), &seen[..], "round {round}: seen");
+            assert_eq!(layered.planning(), &planning[..], "round {round}: planning");
+        }
+    }
+    assert!(
+        partial > 20,
+        "the updates should mostly touch a part of the map, did {partial}"
+    );
+}
+
+#[test]
+fn a_scan_marks_only_what_the_map_does_not_explain() {
+    // a 3 m × 2 m room at 5 cm with walls; one box inside; the sensor in the middle
+    let (rows, cols, res) = (40, 60, 0.05);
+    let mut base = vec![0u8; rows * cols];
+    for r in 0..rows {
+        for c in 0..cols {
+            if r == 0 || c == 0 || r == rows - 1 || c == cols - 1 {
+                base[r * cols + c] = LETHAL;
+            }
+        }
+    }
+    let frame = MapFrame::new(res, [-1.0, -1.0, 0.0]).unwrap();
+    let mut layered = LayeredCostmap::new(base, rows, cols, frame, inflation(), 0.1, 0.2).unwrap();
+    // echoes: one on the east wall (explained), one at a box 0.6 m north of the sensor, one beyond range
+    let ranges = [2.0 - 0.5 - 0.025, 0.6, 9.0, f64::INFINITY];
+    let scan = ScanPoints {
+        x: 0.5,
+        y: 0.0,
+        angle_start: 0.0,
+        angle_increment: std::f64::consts::FRAC_PI_2,
+        ranges: &ranges,
+        range_min: 0.05,
+        marking_range: 2.5,
+    };
+    let result = layered.fold_scan(&scan);
+    assert_eq!((result.echoes, result.new_cells), (2, 1));
+    let (row, col) = frame.cell_of(frame.world_to_map(0.5, 0.6));
+    let index = row as usize * cols + col as usize;
+    assert!(layered.marked()[index] && layered.marked_count() == 1);
+    assert_eq!(layered.seen()[index], LETHAL);
+    // the margin: 0.2 m beyond the echo is an obstacle for planning, not for the blockage check
+    let beyond = index + 4 * cols;
+    assert_eq!(layered.planning()[beyond], LETHAL);
+    assert_eq!(layered.seen()[beyond], INSCRIBED);
+    // folding the same scan again changes nothing
+    assert_eq!(layered.fold_scan(&scan).new_cells, 0);
+}
