@@ -1,5 +1,6 @@
-"""The room experiment end to end: the demo in simulation (goal, no collision, one replan, outputs, MCAP
-read back), the pieces of a replanned reference, the footprint check, and the demo over a real pty."""
+"""The room experiment end to end: the demo in simulation (goal, no collision, one replan on the move, outputs,
+MCAP read back), splicing a replan into the reference, the fallback through a stop, the footprint check, and
+the demo over a real pty."""
 
 from __future__ import annotations
 
@@ -17,9 +18,10 @@ from afdsc.experiment.demo import run_demo
 from afdsc.experiment.record import footprint_clearance
 from afdsc.experiment.room import load_room
 from afdsc.experiment.sensing import Sensing
-from afdsc.experiment.track import ReferenceTrack, braking_reference, turning_reference
+from afdsc.experiment.track import ReferenceTrack, braking_reference
+from afdsc.nav.maps import Costmap, MapFrame, inflate_occupancy
 from afdsc.nav.maps.costmap import INSCRIBED
-from afdsc.nav.route import MotionLimits, point_c_reference
+from afdsc.nav.route import MotionLimits, StartState, plan_route, point_c_reference
 
 
 @pytest.fixture(scope="module")
@@ -47,6 +49,12 @@ def test_demo_reaches_the_goal_without_collision_after_replanning_around_the_car
     # planned with the margin for the cartons' unseen side, the first route stays clear of what is seen later
     assert run["replans"] == 1 and run["first_reaction_s"] == run["avoidance_time_s"]
     assert run["min_clearance_m"] > 0.15
+    # on the move: the new route takes over from the reference's state, no stop, no turn in place, within the
+    # paper's case A avoidance time (0.78–0.86 s)
+    assert run["replan_kinds"] == ["splice"] and run["late_replans"] == 0
+    assert run["avoidance_time_s"] <= 0.86
+    assert run["first_sight_s"] + run["avoidance_time_s"] < run["first_sight_s"] + run["leaves_old_route_s"]
+    assert run["replan_ms_median"] > 0 and run["costmap_update_ms"] > 0 and run["scan_fold_ms_median"] > 0
     assert run["obstacle_cells_marked"] > 0
     # tracking stays at the millimetre scale (the paper's Table 3 is under 1 cm)
     assert max(run["x_e"], run["y_e"]) < 0.02 and run["theta_e"] < 0.05
@@ -87,7 +95,57 @@ def test_run_log_reads_back_with_topics_counts_and_timestamps(demo_dir):
     assert abs((odom[-1] - odom[0]) * 1e-9 - run["duration_s"]) < 0.011
 
 
-def test_replanned_reference_pieces_are_continuous_and_feasible():
+def _feasible(arrays, a):
+    th = arrays["theta"]
+    expected = np.column_stack(
+        [
+            arrays["v"] * np.cos(th) - a * arrays["omega"] * np.sin(th),
+            arrays["v"] * np.sin(th) + a * arrays["omega"] * np.cos(th),
+            arrays["omega"],
+        ]
+    )
+    np.testing.assert_allclose(arrays["velocity"], expected, atol=1e-12)
+
+
+def test_a_replan_on_the_move_joins_the_reference_with_pose_speed_and_yaw_rate_continuous():
+    room = load_room()
+    config = MissionConfig()
+    offset = 0.05
+    limits = config.limits(offset)
+    costmap = inflate_occupancy(room.known, config.inflation())
+    track = ReferenceTrack(config.ts)
+    plan = plan_route(costmap, StartState(-0.8, 0.75, math.pi / 2), room.goal, limits, cost_multiplier=10.0)
+    track.append("plan", plan.reference)
+    # a box on the way, seen: replan from the state 0.1 s ahead of a tick in the door's turn
+    sensing = Sensing(config, room, limits)
+    cells = np.array([room.known.frame.world_to_cell(x, y) for x in (1.9, 1.95) for y in (2.8, 2.9, 3.0)])
+    assert sensing.layers.fold_cells(cells.astype(np.int64)) == len(cells)
+    tick = int(np.argmax(np.abs(track.arrays["omega"]) > 0.3))  # turning: curvature and v both non-zero
+    splice = tick + int(round(config.replan_horizon / config.ts))
+    state = track.state(splice)
+    assert state[3] > 0.2 and abs(state[4]) > 0.3
+    result = sensing.plan(StartState(*state))
+    assert result["departure"] == "moving" and result["motion_start"] == 0
+    before = {name: track.arrays[name][splice].copy() for name in ("pose", "velocity", "v", "omega")}
+    track.cut(splice)
+    track.append("replan", result["reference"])
+    arrays = track.arrays
+    for name, value in before.items():  # the first new sample is the old one: nothing jumps at the splice
+        np.testing.assert_allclose(arrays[name][splice], value, atol=1e-9)
+    assert arrays["v"][splice:-1].min() > 0  # no stop on the way to the goal
+    steps = np.abs(np.diff(arrays["pose"], axis=0))
+    assert steps[:, :2].max() <= limits.max_speed * config.ts * 1.01 + 1e-9
+    assert steps[:, 2].max() <= limits.max_yaw_rate * config.ts * 1.01
+    assert np.abs(np.diff(arrays["v"])).max() <= limits.max_acceleration * config.ts * 1.01
+    assert np.abs(np.diff(arrays["omega"])).max() <= 0.05  # ω continuous: at most v̇κ + v²κ' per tick
+    _feasible(arrays, offset)
+    # and it goes round the box: the planning costmap (the box grown by the unseen margin) stays free
+    planning, _ = sensing.costmaps()
+    rows, cols = planning.frame.world_to_cell(arrays["x"][splice:], arrays["y"][splice:])
+    assert (planning.costs[rows, cols] <= 252).all()
+
+
+def test_braking_then_planning_from_the_stop_turns_in_place_at_rest():
     ts, a = 1e-3, 0.05
     limits = MotionLimits(dt=ts, offset=a)
     t = np.arange(0, 4.0 + ts / 2, ts)
@@ -100,43 +158,39 @@ def test_replanned_reference_pieces_are_continuous_and_feasible():
     brake = braking_reference(track, k, limits.max_acceleration, a)
     track.cut(k)
     track.append("brake", brake)
-    turn = turning_reference(float(brake.x[-1]), float(brake.y[-1]), 0.0, math.pi / 2, 1.0, 2.0, ts, a)
-    track.append("turn", turn)
+    assert brake.x[-1] - brake.x[0] == pytest.approx(0.25, abs=1e-3)  # v²/2a
+    # the way on is behind the robot: a turn in place at the stop, then the route
+    costmap = Costmap(np.zeros((40, 80), np.uint8), MapFrame(0.05, (-1.0, -1.0, 0.0)))
+    x_stop, y_stop, theta, v_stop, _ = track.state(len(track) - 1)
+    assert v_stop == 0
+    route = plan_route(costmap, StartState(x_stop, y_stop, theta), (0.0, 0.0), limits)
+    assert route.departure == "turn" and route.motion_start > 0
+    track.append("replan", route.reference)
     arrays = track.arrays
-    # continuous: no jump of q_d larger than the top speed allows in one period
     steps = np.abs(np.diff(arrays["pose"], axis=0))
-    assert steps[:, :2].max() < 0.5 * ts * 1.01 + 1e-9 and steps[:, 2].max() < 1.0 * ts * 1.01
-    # the brake stops in v²/2a = 0.25 m and the turn ends at the new heading, at rest
-    assert brake.x[-1] - brake.x[0] == pytest.approx(0.25, abs=1e-3)
-    assert arrays["theta"][-1] == pytest.approx(math.pi / 2) and arrays["v"][-1] == 0 and arrays["omega"][-1] == 0
-    # feasible: q̇_d = H(q_d)·(v, ω) on every sample
-    th = arrays["theta"]
-    expected = np.column_stack(
-        [
-            arrays["v"] * np.cos(th) - a * arrays["omega"] * np.sin(th),
-            arrays["v"] * np.sin(th) + a * arrays["omega"] * np.cos(th),
-            arrays["omega"],
-        ]
-    )
-    np.testing.assert_allclose(arrays["velocity"], expected, atol=1e-12)
-    assert [kind for kind, _, _ in track.pieces] == ["plan", "brake", "turn"]
+    assert steps[:, :2].max() < 0.5 * ts * 1.01 + 1e-9 and steps[:, 2].max() < limits.max_yaw_rate * ts * 1.01
+    turn = slice(k + len(brake) - 1, k + len(brake) - 1 + route.motion_start)
+    assert np.all(arrays["v"][turn] == 0) and np.abs(arrays["omega"][turn]).max() > 0.5
+    _feasible(arrays, a)
+    assert [kind for kind, _, _ in track.pieces] == ["plan", "brake", "replan"]
 
 
-def test_planning_falls_back_to_the_seen_obstacles_when_the_unseen_margin_covers_the_stop():
+def test_planning_falls_back_to_the_seen_obstacles_when_the_unseen_margin_covers_the_start():
     room = load_room()
     config = MissionConfig(unseen_margin=0.3)
     sensing = Sensing(config, room, config.limits(0.05))
     stop = (0.5, 3.0)
-    marked = np.zeros(room.known.data.shape, dtype=bool)
     row, col = room.known.frame.world_to_cell(stop[0] + 0.75, stop[1])  # 0.75 m ahead: seen, clear of the robot
-    marked[int(row), int(col)] = True
-    seen, grown = sensing._costmap(marked), sensing._costmap(sensing._grown(marked))
-    assert grown.costs[int(row), int(col) - 8] >= INSCRIBED > seen.costs[int(row), int(col) - 8]
-    stop_close = (stop[0] + 0.35, stop[1])  # the margin's inscribed zone covers this stop, the seen one does not
+    assert sensing.layers.fold_cells(np.array([[row, col]], np.int64)) == 1
+    planning, seen = sensing.costmaps()
+    assert planning.costs[int(row), int(col) - 8] >= INSCRIBED > seen.costs[int(row), int(col) - 8]
+    start = StartState(stop[0] + 0.35, stop[1])  # the margin's inscribed zone covers this start, the seen one does not
     with pytest.raises(ValueError):
-        sensing.plan(grown, stop_close)
-    reference, _ = sensing.plan(grown, stop_close, seen)
-    assert np.hypot(reference.x[0] - stop_close[0], reference.y[0] - stop_close[1]) < 1e-9
+        plan_route(planning, start, room.goal, sensing.limits)
+    result = sensing.plan(start)
+    reference = result["reference"]
+    assert reference is not None and result["error"] is None
+    assert np.hypot(reference.x[0] - start.x, reference.y[0] - start.y) < 1e-9
 
 
 def test_footprint_clearance_against_hand_computed_distances():

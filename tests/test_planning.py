@@ -1,10 +1,12 @@
-"""Path → reference: line-of-sight shortcut, smooth curve, time law, the point-C reference of spec
-section 3 (feasible by construction), and the `afdsc plan` verb."""
+"""The planning chain (map → A* → shortcut → clothoid corners → time law → point C's reference of spec
+section 3): its shape on the shipped room, a corridor and a Moving AI map, feasibility, limits, moving starts
+that continue a reference, and the `afdsc plan` verb."""
 
 from __future__ import annotations
 
 import json
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -12,8 +14,18 @@ from PIL import Image
 
 import afdsc
 from afdsc.cli import main
-from afdsc.nav.maps import Costmap, InflationConfig, MapFrame, OccupancyMap, inflate_occupancy, write_rosmap
-from afdsc.nav.route import MotionLimits, cells_on_segment, plan_route, point_c_reference, shortcut
+from afdsc.nav.maps import (
+    Costmap,
+    InflationConfig,
+    MapFrame,
+    OccupancyMap,
+    inflate_occupancy,
+    read_map,
+    read_rosmap,
+    read_scenarios,
+    write_rosmap,
+)
+from afdsc.nav.route import MotionLimits, StartState, plan_route, point_c_reference
 
 LIMITS = MotionLimits(max_speed=0.6, max_acceleration=0.4, max_yaw_rate=1.2, offset=0.05, dt=0.01)
 
@@ -36,43 +48,190 @@ def route(room):
     return plan_route(room, (-0.6, 0.0), (4.6, 3.2), LIMITS)
 
 
-# ---- shortcut ----
+# ---- the shape of the route ----
+
+ROOM_YAML = Path(afdsc.__file__).resolve().parent / "data" / "room.yaml"
+DATA = Path(__file__).resolve().parent / "data"
 
 
-def test_segment_cells_cover_every_sampled_point():
-    rng = np.random.default_rng(0)
-    for _ in range(200):
-        a, b = rng.uniform(0, 20, 2).round(0) + 0.5, rng.uniform(0, 20, 2).round(0) + 0.5
-        cells = set(cells_on_segment(tuple(a), tuple(b)))
-        for s in np.linspace(0, 1, 2000):
-            p = a + s * (b - a)
-            assert (math.floor(p[0]), math.floor(p[1])) in cells
-    # through an exact corner both side cells count
-    assert {(0, 1), (1, 0)} <= set(cells_on_segment((0.5, 0.5), (2.5, 2.5)))
+def sign_changes(omega, floor=1e-3):
+    signs = np.sign(np.asarray(omega)[np.abs(omega) > floor])
+    return int(np.count_nonzero(np.diff(signs)))
 
 
-def test_shortcut_of_an_open_grid_is_one_segment():
-    grid = np.zeros((30, 40), bool)
-    result = afdsc.plan(grid, (2, 3), (27, 31))
-    kept = shortcut(result.path, grid)
-    assert kept.tolist() == [[2, 3], [27, 31]]
+def merged_changes(turns, min_turn):
+    """Sign changes of a sequence of turns (rad), turns under ``min_turn`` left out."""
+    return sign_changes([t for t in turns if abs(t) >= min_turn], 0.0)
 
 
-def test_shortcut_keeps_segments_free_and_no_costlier_than_the_path(room):
+def yaw_turns(reference, floor=1e-3):
+    """The reference's turns: the heading change over each stretch where ω keeps one sign."""
+    omega, dt = reference.omega, np.diff(reference.t, append=reference.t[-1])
+    turns, current, sign = [], 0.0, 0.0
+    for w, step in zip(omega, dt):
+        s = 0.0 if abs(w) <= floor else np.sign(w)
+        if s and sign and s != sign:
+            turns.append(current)
+            current = 0.0
+        if s:
+            sign = s
+        current += w * step
+    return turns + [current]
+
+
+def douglas_peucker(points, tolerance):
+    """The Ramer–Douglas–Peucker simplification of a polyline (independent of the planner's shortcut)."""
+    if len(points) < 3:
+        return points
+    a, b = points[0], points[-1]
+    d = b - a
+    norm = np.hypot(*d)
+    rel = points - a
+    distance = np.abs(d[0] * rel[:, 1] - d[1] * rel[:, 0]) / norm if norm > 0 else np.hypot(rel[:, 0], rel[:, 1])
+    k = int(np.argmax(distance))
+    if distance[k] <= tolerance:
+        return np.array([a, b])
+    return np.vstack([douglas_peucker(points[: k + 1], tolerance)[:-1], douglas_peucker(points[k:], tolerance)])
+
+
+def polyline_turns(points):
+    heading = np.arctan2(*np.diff(points, axis=0).T[::-1])
+    return np.angle(np.exp(1j * np.diff(heading)))
+
+
+MIN_TURN = np.radians(10)
+
+
+def path_turn_changes(route, frame, tolerance_cells=1.0):
+    """How often the grid path's turning direction changes, counted on its Douglas–Peucker simplification
+    within a cell (a grid staircase strays less than a cell from the line it follows), turns under 10° left
+    out."""
+    cells = route.search.path
+    world = np.column_stack(frame.cell_to_world(cells[:, 0], cells[:, 1]))
+    return merged_changes(polyline_turns(douglas_peucker(world, tolerance_cells * frame.resolution)), MIN_TURN)
+
+
+def yaw_turn_changes(route):
+    """How often the reference's turning direction changes, turns under 10° left out."""
+    return merged_changes(yaw_turns(route.reference), MIN_TURN)
+
+
+def check_reference(route, costmap, limits):
+    """Feasible (q̇_d = H(q_d)·(v_r, ω_r)), on cells the robot's centre may occupy, within the limits."""
+    ref = route.reference
+    a = ref.offset
+    c, s = np.cos(ref.theta), np.sin(ref.theta)
+    expected = np.column_stack([ref.v * c - a * ref.omega * s, ref.v * s + a * ref.omega * c, ref.omega])
+    np.testing.assert_allclose(ref.velocity, expected, atol=1e-12)
+    rows, cols = costmap.frame.world_to_cell(ref.x, ref.y)
+    assert (costmap.costs[rows, cols] <= 252).all()
+    assert ref.v.min() >= 0 and ref.v.max() <= limits.max_speed + 1e-9
+    assert np.abs(ref.omega).max() <= limits.max_yaw_rate + 1e-9
+    assert np.abs(np.diff(ref.v) / np.diff(ref.t)).max() <= limits.max_acceleration * 1.001
+
+
+def l_corridor() -> OccupancyMap:
+    data = np.full((70, 90), 100, np.int8)
+    data[3:67, 3:23] = 0  # up the left side
+    data[47:67, 3:87] = 0  # then right along the top
+    return OccupancyMap(data, MapFrame(0.05, (0.0, 0.0, 0.0)))
+
+
+def arena_costmap() -> Costmap:
+    arena = read_map(DATA / "movingai" / "arena.map")
+    data = np.where(arena.blocked[::-1], 100, 0).astype(np.int8)  # the file's first row is the map's top
+    return inflate_occupancy(OccupancyMap(data, MapFrame(0.1, (0.0, 0.0, 0.0))), InflationConfig(0.15, 0.45, 3.0))
+
+
+def test_the_shipped_rooms_route_turns_right_once_with_one_sign_of_yaw_rate():
+    occupancy = read_rosmap(ROOM_YAML)
+    costmap = inflate_occupancy(occupancy, InflationConfig(0.3, 0.55, 3.0))  # afdsc plan's defaults
+    limits = MotionLimits()
+    route = plan_route(costmap, (-0.8, 0.75), (4.0, 3.0), limits, cost_multiplier=2.0)
+    omega = route.reference.omega
+    assert sign_changes(omega) == 0 and omega.max() <= 1e-9  # up the corridor, right through the door
+    assert omega.min() < -0.5
+    assert path_turn_changes(route, costmap.frame) == yaw_turn_changes(route) == 0
+    check_reference(route, costmap, limits)
+    # one corner taken at full speed, not a slow staircase of small ones
+    moving = route.reference.v[route.reference.v > 0]
+    assert np.count_nonzero(np.diff(np.sign(np.diff(moving))) > 0) <= 1  # v falls and rises at most once
+
+
+def test_an_l_shaped_corridor_is_one_turn():
+    costmap = inflate_occupancy(l_corridor(), InflationConfig(0.2, 0.45, 3.0))
+    route = plan_route(costmap, (0.6, 0.4), (4.0, 2.85), LIMITS)
+    assert sign_changes(route.reference.omega) == 0 and route.reference.omega.max() <= 1e-9
+    check_reference(route, costmap, LIMITS)
+
+
+def test_on_a_moving_ai_map_the_yaw_rate_turns_only_where_the_path_does():
+    costmap = arena_costmap()
+    rows = costmap.shape[0]
+    free = np.argwhere(costmap.costs == 0)
+
+    def clear_of_pillars(cell):  # the file's row 0 is the map's top; an end beside a pillar moves off it
+        row, col = rows - 1 - cell[0], cell[1]
+        nearest = free[np.argmin(np.hypot(free[:, 0] - row, free[:, 1] - col))]
+        return np.array(costmap.frame.cell_to_world(*nearest))
+
+    checked = 0
+    for scenario in read_scenarios(DATA / "movingai" / "arena.map.scen")[::8]:
+        start, goal = clear_of_pillars(scenario.start), clear_of_pillars(scenario.goal)
+        route = plan_route(costmap, start, goal, LIMITS)
+        if len(route.search.path) < 10:
+            continue
+        assert yaw_turn_changes(route) <= path_turn_changes(route, costmap.frame), scenario
+        # by construction: ω keeps the sign of each corner of the polyline the curve rounds, 0 between them
+        assert sign_changes(route.reference.omega) == merged_changes(polyline_turns(route.corners), 1e-9), scenario
+        check_reference(route, costmap, LIMITS)
+        checked += 1
+    assert checked >= 10
+
+
+def test_a_route_from_a_moving_state_continues_it():
+    costmap = inflate_occupancy(l_corridor(), InflationConfig(0.2, 0.45, 3.0))
+    first = plan_route(costmap, (0.6, 0.4), (4.0, 2.85), LIMITS)
+    ref = first.reference
+    k = int(np.argmax(np.abs(ref.omega) > 0.3))  # in the corner: moving and turning
+    state = StartState(ref.x[k], ref.y[k], ref.theta[k], ref.v[k], ref.omega[k])
+    again = plan_route(costmap, state, (4.0, 2.85), LIMITS)
+    new = again.reference
+    assert again.departure == "moving" and again.motion_start == 0
+    np.testing.assert_allclose(new.pose[0], ref.pose[k], atol=1e-12)
+    np.testing.assert_allclose(new.velocity[0], ref.velocity[k], atol=1e-9)
+    np.testing.assert_allclose(new.unicycle[0], ref.unicycle[k], atol=1e-9)
+    assert new.v[:-1].min() > 0
+    check_reference(again, costmap, LIMITS)
+    # without a heading a moving start is a mistake, said in one line
+    with pytest.raises(ValueError, match="start: a moving start needs its heading"):
+        plan_route(costmap, StartState(ref.x[k], ref.y[k], v=0.3), (4.0, 2.85), LIMITS)
+
+
+def test_an_open_floor_route_is_one_straight_segment():
+    costmap = Costmap(np.zeros((30, 40), np.uint8), MapFrame(0.05))
+    route = plan_route(costmap, (0.12, 0.16), (1.87, 1.31), LIMITS)
+    assert len(route.corners) == 2 and np.abs(route.reference.omega).max() < 1e-9
+
+
+def test_the_shortcut_comes_at_most_the_slack_nearer_to_obstacles_than_the_grid_path(room):
+    # costs fall with the distance to obstacles: no cell of the shortcut is costlier than the worst one within
+    # the slack (0.1 m: two cells) of the grid path
     rng = np.random.default_rng(5)
     free = np.argwhere(room.costs == 0)
+    rows, cols = room.shape
     for _ in range(20):
-        start, goal = (tuple(int(v) for v in free[i]) for i in rng.choice(len(free), 2, replace=False))
-        result = afdsc.plan(room.costs, start, goal)
-        kept = shortcut(result.path, room.costs)
-        assert tuple(kept[0]) == start and tuple(kept[-1]) == goal
-        worst = room.costs[result.path[:, 0], result.path[:, 1]].max()
-        for a, b in zip(kept[:-1], kept[1:]):
-            if np.abs(a - b).max() <= 1:
-                continue  # a grid move kept as it is (its corner cells may cost more; A* allowed it)
-            for row, col in cells_on_segment((a[0] + 0.5, a[1] + 0.5), (b[0] + 0.5, b[1] + 0.5)):
-                assert room.costs[row, col] <= worst
-        assert len(kept) <= len(result.path)
+        start, goal = (np.array(room.frame.cell_to_world(*free[i])) for i in rng.choice(len(free), 2, replace=False))
+        route = plan_route(room, start, goal, LIMITS)
+        worst = max(
+            room.costs[max(r - 2, 0) : min(r + 3, rows), max(c - 2, 0) : min(c + 3, cols)].max()
+            for r, c in route.search.path
+        )
+        for a, b in zip(route.corners[:-1], route.corners[1:]):
+            points = a + np.linspace(0, 1, 2000)[:, None] * (b - a)
+            r, c = room.frame.world_to_cell(points[:, 0], points[:, 1])
+            assert room.costs[r, c].max() <= min(worst, 252)
+        assert len(route.corners) <= len(route.search.path) + 1
 
 
 # ---- the reference ----
@@ -101,8 +260,13 @@ def test_reference_derivatives_are_consistent(route):
     ref = route.reference
     q_dot_numeric = np.gradient(ref.pose, ref.t, axis=0)
     assert np.abs(q_dot_numeric - ref.velocity)[1:-1].max() < 0.01  # m/s, from sampling only
-    q_ddot_numeric = np.gradient(ref.velocity, ref.t, axis=0)
-    assert np.abs(q_ddot_numeric - ref.accel)[2:-2].max() < 0.05
+    # q̈_d jumps where the acceleration or the rate of change of curvature does (the ends of clothoids and of
+    # the time law's ramps): the difference quotient lies between its values on either side
+    q_ddot_numeric = (ref.velocity[2:] - ref.velocity[:-2]) / (ref.t[2:] - ref.t[:-2])[:, None]
+    around = np.stack([ref.accel[:-2], ref.accel[1:-1], ref.accel[2:]])
+    low, high = around.min(axis=0), around.max(axis=0)
+    slack = 0.01 + 0.02 * np.abs(around).max(axis=0)
+    assert ((q_ddot_numeric >= low - slack) & (q_ddot_numeric <= high + slack)).all()
     # the unicycle itself: ẋ = v cos θ, ẏ = v sin θ
     dx, dy = np.gradient(ref.x, ref.t), np.gradient(ref.y, ref.t)
     assert np.abs(dx - ref.v * np.cos(ref.theta))[1:-1].max() < 0.01
@@ -124,11 +288,10 @@ def test_reference_stays_on_traversable_cells_and_joins_start_to_goal(room, rout
     ref = route.reference
     rows, cols = room.frame.world_to_cell(ref.x, ref.y)
     assert (room.costs[rows, cols] <= 252).all()
-    half_cell = 0.5 * room.frame.resolution * math.sqrt(2)
-    start = np.array(room.frame.cell_to_world(*route.search.path[0]), float)
-    goal = np.array(room.frame.cell_to_world(*route.search.path[-1]), float)
-    assert np.hypot(*(np.array([ref.x[0], ref.y[0]]) - start)) < half_cell
-    assert np.hypot(*(np.array([ref.x[-1], ref.y[-1]]) - goal)) < half_cell
+    # from the exact start to the exact goal (the grid path runs between the cells that hold them)
+    assert np.hypot(ref.x[0] + 0.6, ref.y[0] - 0.0) < 1e-9
+    assert np.hypot(ref.x[-1] - 4.6, ref.y[-1] - 3.2) < 1e-6
+    assert tuple(room.frame.world_to_cell(-0.6, 0.0)) == tuple(route.search.path[0])
 
 
 def test_point_c_of_a_circular_unicycle_runs_on_the_spec_circle():

@@ -147,7 +147,9 @@ def point_c_states(x, y, theta, unicycle, unicycle_rate, offset: float):
     vd, wd = unicycle_rate[:, 0], unicycle_rate[:, 1]
     c, s = np.cos(theta), np.sin(theta)
     pose = np.stack([x + offset * c, y + offset * s, theta], axis=-1)
-    velocity = np.einsum("kij,kj->ki", kinematics(theta, offset), unicycle)
+    # H(θ)·(v, ω) written out (a replanned route has ~10⁴ samples: einsum over (K, 3, 2) was 3× slower)
+    aw = offset * w
+    velocity = np.stack([v * c - aw * s, v * s + aw * c, w], axis=-1)
     ax = vd * c - v * s * w - offset * (wd * s + w * w * c)
     ay = vd * s + v * c * w + offset * (wd * c - w * w * s)
     return pose, velocity, np.stack([ax, ay, wd], axis=-1)

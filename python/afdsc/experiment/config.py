@@ -22,9 +22,15 @@ class MissionConfig:
     ``marking_range``: lidar echoes farther than this are not marked (Nav2's obstacle_max_range, 2.5 m);
     ``known_margin``: echoes this close to a mapped obstacle are the mapped obstacle (range noise on walls
     is not a new obstacle); ``unseen_margin``: routes are planned as if each newly seen obstacle extended
-    this much beyond what the lidar has shown of it (its far side is not seen yet), while a route is judged
-    blocked only by what has been seen (so it stays valid as the rest comes into view); ``goal_tolerance``:
-    reached when the robot's centre stops this close to the goal; ``settle_time``: the run goes on this long after the reference ends; ``log_every``: ticks
+    this much beyond what the lidar has shown of it (its far side is not seen yet: the route is planned at
+    first sight, up to ``marking_range`` away, when the lidar has shown a sliver of its near face), while a
+    route is judged blocked only by what has been seen (so it stays valid as the rest comes into view); ``goal_tolerance``:
+    reached when the robot's centre stops this close to the goal; ``replan_horizon``: a replan starts from the
+    reference's state this far ahead of the tick that found the way blocked, and takes over there (so a plan
+    that takes a few ms, or arrives late from the worker, still joins the reference it replaces);
+    ``turn_acceleration``: the yaw acceleration of turns in place and the most the curve's changing curvature
+    may ask for (v²·|dκ/ds|); ``settle_time``: the run goes on this long after the reference ends;
+    ``log_every``: ticks
     between logged odometry/torque samples. Real-time runs only: ``sensing_worker`` "process" (default:
     lidar, costmap and replanning in a worker process, off the loop's GIL) or "thread";
     ``switch_interval``: ``sys.setswitchinterval`` while the loop runs (None: Python's 5 ms, which showed
@@ -45,8 +51,9 @@ class MissionConfig:
     turn_acceleration: float = 2.0
     marking_range: float = 2.5
     known_margin: float = 0.1
-    unseen_margin: float = 0.2
+    unseen_margin: float = 0.4
     goal_tolerance: float = 0.05
+    replan_horizon: float = 0.1
     settle_time: float = 1.0
     timeout_margin: float = 20.0
     log_every: int = 10
@@ -70,6 +77,7 @@ class MissionConfig:
             "turn_acceleration",
             "marking_range",
             "goal_tolerance",
+            "replan_horizon",
         )
         if self.inflation_radius < self.robot_radius:
             raise ValueError(
@@ -92,7 +100,14 @@ class MissionConfig:
         return CASE_MASS[self.case]
 
     def limits(self, offset: float) -> MotionLimits:
-        return MotionLimits(self.max_speed, self.max_acceleration, self.max_yaw_rate, offset, self.ts)
+        return MotionLimits(
+            self.max_speed,
+            self.max_acceleration,
+            self.max_yaw_rate,
+            offset,
+            self.ts,
+            max_yaw_acceleration=self.turn_acceleration,
+        )
 
     def inflation(self) -> InflationConfig:
         return InflationConfig(self.robot_radius, self.inflation_radius, self.cost_scaling)

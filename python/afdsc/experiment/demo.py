@@ -116,10 +116,14 @@ def _summary(
         "the whole run (m, rad), as the paper's Table 3 is compared; rms: the RMS of the same",
         "goal_tolerance_m": config.goal_tolerance,
         "robot_radius_m": config.robot_radius,
-        "avoidance_time": "first scan showing the cartons -> the robot drives on the replanned route "
-        "(braking on the old path and turning in place included); avoidance_time_s counts to the "
-        "last replanned route (a later scan that shows more of the cartons can block the first "
-        "one), first_reaction_s to the first",
+        "avoidance_time": "first scan showing the cartons -> the robot drives on the replanned, collision-free "
+        "reference: a replan on the move starts from the reference's own state (pose, v, omega) "
+        "replan_horizon_s ahead and takes over there, so the robot, tracking it to millimetres, is on the new "
+        "route from that tick; after a stop (no route on the move), from the end of the turn in place. "
+        "avoidance_time_s counts to the last replanned route (a later scan that shows more of the cartons "
+        "can block the first one), first_reaction_s to the first; leaves_old_route_s is when the new route "
+        "first runs 5 cm from the old one",
+        "replan_horizon_s": config.replan_horizon,
         "cases": cases,
         "loop": loop_total.as_dict() if loop_total is not None else None,
         "figures": [os.path.basename(f) for f in figures],

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import List, Optional, Sequence
 
 import numpy as np
@@ -42,6 +42,14 @@ class RunRecord:
     obstacle_cells: int
     link: Optional[dict] = None
     scheduling: Optional[str] = None
+    #: per replan, how it joined the reference: "splice" (on the move) or "stop" (brake, turn in place)
+    replan_kinds: List[str] = field(default_factory=list)
+    #: plans that arrived after their splice tick and were planned again from a later one
+    late_replans: int = 0
+    #: time to fold each scan into the costmap, ms
+    scan_fold_ms: List[float] = field(default_factory=list)
+    #: when the reference first ran 5 cm from the route the first replan replaced
+    leaves_route_t: Optional[float] = None
 
     def errors(self) -> np.ndarray:
         e = self.true_pose - self.ref_pose
@@ -76,11 +84,23 @@ class RunRecord:
             "replans": len(self.replan_ms),
             "replan_ms_each": [round(v, 3) for v in self.replan_ms],
             "costmap_update_ms_max": max(self.costmap_update_ms) if self.costmap_update_ms else None,
+            # medians: the replanning chain, a scan that showed something new folded into both costmaps, and
+            # every scan folded in
+            "replan_ms_median": _median(self.replan_ms),
+            "costmap_update_ms": _median(self.costmap_update_ms),
+            "scan_fold_ms_median": _median(self.scan_fold_ms),
+            "replan_kinds": list(self.replan_kinds),
+            "late_replans": self.late_replans,
             "avoidance_time_s": avoidance,
             # first sight → on the FIRST replanned route; differs from avoidance_time_s when a later scan
             # showed more of the obstacle and the route had to be replanned again
             "first_reaction_s": reaction,
             "first_sight_s": self.first_sight_t,
+            # first sight → the reference first runs 5 cm from the route the first replan replaced (where the
+            # avoidance becomes visible: the new route follows the old one until it must part from it)
+            "leaves_old_route_s": None
+            if self.first_sight_t is None or self.leaves_route_t is None
+            else self.leaves_route_t - self.first_sight_t,
             "back_on_route_s": self.back_on_route_t,
             "blocked_at_s": self.blocked_t,
             "reached_goal": bool(self.reached_goal),
@@ -110,6 +130,10 @@ class RunRecord:
         if self.scheduling is not None:
             out["scheduling"] = self.scheduling
         return out
+
+
+def _median(values: Sequence[float]) -> Optional[float]:
+    return float(np.median(values)) if len(values) else None
 
 
 def footprint_clearance(

@@ -8,17 +8,22 @@ torques; every 100 ms a lidar scan of the TRUE world → new obstacle cells mark
 when the rest of the reference is blocked; samples → metrics and the MCAP log; at the end pictures and
 ``summary.json``.
 
-How a replan goes (so the reference stays continuous and feasible, spec section 3): when the reference
-ahead is blocked the robot brakes *along its current path* at the time law's deceleration; meanwhile A*
-plans from where it will stop to the goal on the updated costmap; at the stop the reference turns the
-robot in place to the new route's heading, then follows the new route. Every piece is a reference
-unicycle, so ``q̇_d = H(q_d)·(v_r, ω_r)`` holds throughout.
+How a replan goes (so the reference stays continuous and feasible, spec section 3): when a scan shows the
+reference ahead blocked, the route is planned (on the worker in real time) from the reference's own state
+``replan_horizon`` ahead of that tick (position, heading, v and ω) to the goal, and spliced in there: the robot
+keeps tracking the old reference up to the splice and the new one from it, with no stop and no turn in
+place. Only when no route from that moving state exists (no room to turn, too fast to slow down in time),
+or the old reference is blocked before the splice, does the robot brake along its path, plan from the
+stop, turn in place and go. A plan that arrives after its splice tick is planned again from a later one.
+Every piece is a reference unicycle, so ``q̇_d = H(q_d)·(v_r, ω_r)`` holds throughout.
 
 What is measured per run (``summary.json``): errors of the TRUE pose of point C against the reference it
 was tracking (max and RMS of |e_x|, |e_y|, |e_θ| over the whole run; the paper's Table 3 is compared with the
-max), ``replan_ms`` (wall time of the replanning: brake profile, A*, shortcut, smoothing, time law; the
-worst when there were several), ``avoidance_time_s`` (first scan that shows the cartons → the robot drives on
-the replanned, collision-free route: braking and turning in place included), ``reached_goal`` (the robot's
+max), ``replan_ms`` (wall time of the planning chain: A*, shortcut, curve, time law, point C's reference; the
+worst when there were several; ``replan_ms_median`` the median), ``costmap_update_ms`` (median time from a
+scan that shows something new to both costmaps), ``avoidance_time_s`` (first scan that shows the cartons →
+the robot drives on the last replanned, collision-free reference: from the splice tick on, or after the stop
+and the turn in place when there was no route on the move), ``reached_goal`` (the robot's
 centre within ``goal_tolerance`` of the goal when it stops), ``collisions`` (times the robot's disc
 footprint entered an occupied cell of the TRUE map, checked every 10 ms).
 """
@@ -40,10 +45,10 @@ from afdsc.experiment.odometry import Odometry, OdometryConfig, OdometrySource
 from afdsc.experiment.record import RunRecord, footprint_clearance
 from afdsc.experiment.robots import SerialRobot, SimulatedRobot
 from afdsc.experiment.room import RoomScenario
-from afdsc.experiment.sensing import Sensing, _worker_call, costmap_as_occupancy, sensing_process
-from afdsc.experiment.track import ReferenceTrack, braking_reference, turning_reference
+from afdsc.experiment.sensing import Sensing, _worker_call, costmap_as_occupancy, path_blocked, sensing_process
+from afdsc.experiment.track import ReferenceTrack, braking_reference
 from afdsc.nav.maps.costmap import inflate_occupancy
-from afdsc.nav.route import plan_reference, point_c_reference
+from afdsc.nav.route import StartState, plan_route, point_c_reference
 
 
 class MissionRun:
@@ -72,6 +77,12 @@ class MissionRun:
         self.lidar_every = max(1, int(round(config.lidar.period / config.ts)))
         self.replan_ms: List[float] = []
         self.update_ms: List[float] = []
+        self.fold_ms: List[float] = []
+        #: how each replan joined the reference: "splice" (on the move) or "stop" (brake, turn in place)
+        self.replan_kinds: List[str] = []
+        self.late_replans = 0
+        # (splice tick, x, y of the reference it replaced from there): when the new route leaves the old one
+        self._old_routes: List[Tuple[int, np.ndarray, np.ndarray]] = []
         self.first_sight_t: Optional[float] = None
         self.back_on_route_tick: Optional[int] = None
         self.first_route_tick: Optional[int] = None
@@ -79,8 +90,9 @@ class MissionRun:
         self.replanned: List[np.ndarray] = []
         self._pending_route_tick: Optional[int] = None
         self._plan_future = None
+        self._plan_kind = "splice"
+        self._splice_tick = 0
         self._sense_future = None
-        self._brake_ms = 0.0
         self._next_log_tick = 0
         self._next_scan_tick = 0
         # real-time runs: an executor for sensing and planning; a process pool that was given this run's
@@ -95,24 +107,21 @@ class MissionRun:
         return (pose_c[0] - self.offset * math.cos(pose_c[2]), pose_c[1] - self.offset * math.sin(pose_c[2]))
 
     def initial_plan(self) -> None:
+        """The route from the start pose at rest (a turn in place to the route's heading first, if needed)."""
         start = self.room.start
         centre = self.centre_of(start)
-        reference, _ = plan_reference(self.costmap, centre, self.room.goal, self.limits, self.config.cost_multiplier)
+        route = plan_route(
+            self.costmap,
+            StartState(centre[0], centre[1], start[2]),
+            self.room.goal,
+            self.limits,
+            name="plan",
+            cost_multiplier=self.config.cost_multiplier,
+        )
+        reference = route.reference
         self.track.append(
             "start", point_c_reference([0.0], [centre[0]], [centre[1]], [start[2]], [0.0], [0.0], self.offset)
         )
-        turn = turning_reference(
-            centre[0],
-            centre[1],
-            start[2],
-            float(reference.theta[0]),
-            self.config.max_yaw_rate,
-            self.config.turn_acceleration,
-            self.config.ts,
-            self.offset,
-        )
-        if turn is not None:
-            self.track.append("turn", turn)
         self.track.append("plan", reference)
         self.planned = np.column_stack([reference.x, reference.y])
         if self.log is not None:
@@ -144,6 +153,8 @@ class MissionRun:
                 scan.scan_time,
             )
             self.log.transform(self.log_t0 + t, scan.sensor_pose, "laser")
+        if result.get("fold_ms") is not None:
+            self.fold_ms.append(result["fold_ms"])
         if result["costmap"] is None:
             return
         if self.first_sight_t is None:
@@ -160,39 +171,60 @@ class MissionRun:
                 topic="/costmap",
             )
         if result["blocked"] and self._plan_future is None:
+            self.blocked_t.append(tick * self.config.ts)
             self._start_replan(tick)
 
     def _start_replan(self, tick: int) -> None:
-        """Brake along the current path from this tick; plan (on the worker) from where the robot stops."""
-        began = time.perf_counter()
-        brake = braking_reference(self.track, min(tick, len(self.track) - 1), self.config.max_acceleration, self.offset)
-        self._brake_ms = (time.perf_counter() - began) * 1e3
-        self.track.cut(min(tick, len(self.track) - 1))
-        self.track.append("brake", brake)
-        self.blocked_t.append(tick * self.config.ts)
-        stop = (float(brake.x[-1]), float(brake.y[-1]))
-        self._plan_future = self._submit("plan", self.costmap, stop, self.seen_costmap)
-
-    def _finish_replan(self) -> None:
-        reference, plan_ms = self._plan_future.result()
-        self._plan_future = None
-        self.replan_ms.append(self._brake_ms + plan_ms)
+        """Plan (on the worker) from the reference's state ``replan_horizon`` ahead, to be spliced in there;
+        brake first when the reference is blocked before that."""
+        last = len(self.track) - 1
+        horizon = max(1, int(round(self.config.replan_horizon / self.config.ts)))
+        splice = min(tick + horizon, last)
         a = self.track.arrays
-        stop_x, stop_y, stop_theta = float(a["x"][-1]), float(a["y"][-1]), float(a["theta"][-1])
-        turn = turning_reference(
-            stop_x,
-            stop_y,
-            stop_theta,
-            float(reference.theta[0]),
-            self.config.max_yaw_rate,
-            self.config.turn_acceleration,
-            self.config.ts,
-            self.offset,
+        soon = slice(min(tick, last), splice + 1)
+        x, y, theta, v, omega = self.track.state(splice)
+        if v <= 1e-6 or path_blocked(self.seen_costmap, a["x"][soon], a["y"][soon]):
+            self._brake(tick)
+            return
+        self._plan_kind, self._splice_tick = "splice", splice
+        self._plan_future = self._submit("plan", StartState(x, y, theta, v, omega))
+
+    def _brake(self, tick: int) -> None:
+        """No route on the move: brake along the current path from this tick, plan from where the robot stops."""
+        tick = min(tick, len(self.track) - 1)
+        brake = braking_reference(self.track, tick, self.config.max_acceleration, self.offset)
+        self.track.cut(tick)
+        self.track.append("brake", brake)
+        x, y, theta, _, _ = self.track.state(len(self.track) - 1)
+        self._plan_kind, self._splice_tick = "stop", len(self.track) - 1
+        self._plan_future = self._submit("plan", StartState(x, y, theta))
+
+    def _finish_replan(self, tick: int) -> None:
+        result = self._plan_future.result()
+        self._plan_future = None
+        self.replan_ms.append(result["plan_ms"])
+        reference = result["reference"]
+        if self._plan_kind == "splice" and (reference is None or tick > self._splice_tick):
+            if reference is not None:
+                self.late_replans += 1  # the robot is past the splice: plan again from a later one
+                self._start_replan(tick)
+            else:
+                self._brake(tick)
+            return
+        if reference is None:
+            return  # not even from a stop: the robot stays where the brake left it
+        if self._plan_kind == "stop" and tick > self._splice_tick:
+            self.track.hold(tick)  # at rest since the stop: the new piece starts now, not in the past
+            self._splice_tick = tick
+        a = self.track.arrays
+        self._old_routes.append(
+            (self._splice_tick, a["x"][self._splice_tick :: 10].copy(), a["y"][self._splice_tick :: 10].copy())
         )
-        if turn is not None:
-            self.track.append("turn", turn)
-        self._pending_route_tick = len(self.track) - 1  # the robot drives on the new route from here
+        self.track.cut(self._splice_tick)
         self.track.append("replan", reference)
+        self.replan_kinds.append(self._plan_kind)
+        # the robot drives on the new route from here
+        self._pending_route_tick = self._splice_tick + int(result["motion_start"])
         self.replanned.append(np.column_stack([reference.x, reference.y]))
         if self.log is not None:
             self.log.path(
@@ -206,12 +238,12 @@ class MissionRun:
         # index the reference by time, not by the loop's count: a real-time loop skips late periods
         tick = int(round(t / self.config.ts))
         if self._plan_future is not None and self._plan_future.done():
-            self._finish_replan()
+            self._finish_replan(tick)
         if self._sense_future is not None and self._sense_future.done():
             result, self._sense_future = self._sense_future.result(), None
             self._apply_sensing(tick, result)
             if self._plan_future is not None and self._plan_future.done():
-                self._finish_replan()
+                self._finish_replan(tick)
         if self.end_tick is None and self._plan_future is None and t >= self.track.end_time + self.config.settle_time:
             self.end_tick = tick
         if self.end_tick is not None or t > self.track.end_time + self.config.timeout_margin:
@@ -243,14 +275,12 @@ class MissionRun:
             # with no simulator behind it, from the odometry estimate
             a = self.track.arrays
             ahead = slice(min(tick, len(self.track) - 1), None, 5)
-            self._sense_future = self._submit(
-                "sense", t, np.asarray(truth, float), a["x"][ahead], a["y"][ahead], self.marked
-            )
+            self._sense_future = self._submit("sense", t, np.asarray(truth, float), a["x"][ahead], a["y"][ahead])
             if self.worker is None:
                 result, self._sense_future = self._sense_future.result(), None
                 self._apply_sensing(tick, result)
-                if self._plan_future is not None:
-                    self._finish_replan()
+                while self._plan_future is not None:  # inline: a fallback brake plans once more
+                    self._finish_replan(tick)
         if self.progress is not None and loop_tick % 500 == 0:
             self.progress(t, self.track.end_time + self.config.settle_time)
         return torque
@@ -276,6 +306,10 @@ class MissionRun:
         back = None if self.back_on_route_tick is None else self.back_on_route_tick * self.config.ts
         first_route = None if self.first_route_tick is None else self.first_route_tick * self.config.ts
         return RunRecord(
+            replan_kinds=list(self.replan_kinds),
+            late_replans=self.late_replans,
+            scan_fold_ms=self.fold_ms,
+            leaves_route_t=self._leaves_route_time(),
             case=self.config.case,
             seed=self.config.seed,
             t=t,
@@ -302,6 +336,23 @@ class MissionRun:
             link=link,
             scheduling=scheduling,
         )
+
+    def _leaves_route_time(self, distance: float = 0.05) -> Optional[float]:
+        """When the reference first runs ``distance`` from the route the first replan replaced (the moment the
+        avoidance shows), or None without a replan."""
+        if not self._old_routes:
+            return None
+        splice, old_x, old_y = self._old_routes[0]
+        a = self.track.arrays
+        ticks = np.arange(splice, len(self.track), 10)
+        old = np.column_stack([old_x, old_y])
+        for chunk in np.array_split(ticks, max(1, len(ticks) // 256)):
+            new = np.column_stack([a["x"][chunk], a["y"][chunk]])
+            gap = np.sqrt(((new[:, None, :] - old[None, :, :]) ** 2).sum(-1)).min(axis=1)
+            off = np.nonzero(gap > distance)[0]
+            if len(off):
+                return float(chunk[off[0]]) * self.config.ts
+        return None
 
 
 class _Done:

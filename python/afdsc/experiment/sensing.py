@@ -1,5 +1,5 @@
-"""The work that stays off the control loop's path: lidar scans, the costmap, replanning; and the worker
-process that runs it in real time.
+"""The work that stays off the control loop's path: lidar scans folded into the costmap, the blockage check,
+replanning; and the worker process that runs it in real time.
 """
 
 from __future__ import annotations
@@ -8,15 +8,13 @@ import time
 from typing import Optional, Tuple
 
 import numpy as np
-from scipy.ndimage import distance_transform_edt
 
 import afdsc
+from afdsc import _core
 from afdsc.experiment.config import MissionConfig
 from afdsc.experiment.room import RoomScenario
-from afdsc.nav.maps.costmap import INSCRIBED, LETHAL, UNKNOWN, Costmap, inflate_occupancy
-from afdsc.nav.maps.rosmap import OCCUPIED, OccupancyMap
-from afdsc.nav.route import MotionLimits, plan_reference
-from afdsc.references import Reference
+from afdsc.nav.maps.costmap import INSCRIBED, LETHAL, UNKNOWN, Costmap, costs_from_occupancy
+from afdsc.nav.route import MotionLimits, StartState, plan_route
 from afdsc.sim.lidar import Lidar
 
 
@@ -31,41 +29,85 @@ def costmap_as_occupancy(costs: np.ndarray) -> np.ndarray:
     return out.astype(np.int8)
 
 
+def path_blocked(costmap: Costmap, xs: np.ndarray, ys: np.ndarray) -> bool:
+    """Whether any sample of the path (robot centre) lies on an inscribed, lethal or unknown cell."""
+    if len(xs) == 0:
+        return False
+    rows, cols = costmap.frame.world_to_cell(xs, ys)
+    rows = np.clip(rows, 0, costmap.shape[0] - 1)
+    cols = np.clip(cols, 0, costmap.shape[1] - 1)
+    return bool((costmap.costs[rows, cols] >= INSCRIBED).any())
+
+
 class Sensing:
-    """The work that stays off the control loop's path: a lidar scan of the TRUE world → obstacle cells the
-    map does not explain → a new costmap (and whether the reference ahead is blocked); and replanning.
+    """The work that stays off the control loop's path: a lidar scan of the TRUE world folded into the
+    costmap (the core's :class:`afdsc._core.LayeredCostmap`: echoes the map does not explain are marked, and
+    only the cells they can change are inflated again), whether the reference ahead is blocked, and
+    replanning (:func:`afdsc.nav.route.plan_route`).
+
+    Two costmaps come out of each fold: ``seen`` (the map and the marked cells) judges whether a route is
+    blocked; ``planning`` (the marks grown by ``unseen_margin``: an obstacle seen from one side is assumed to
+    extend that far beyond what the lidar has shown of it) is what routes are planned on, so a route stays
+    clear as the rest of the obstacle comes into view.
 
     It holds no reference to the loop's objects (controller, track, log), so a real-time run can pickle it
-    once into a worker process: NumPy ray casting holds the GIL for about 10 ms per scan, and in the loop's
-    process that stalls the 1 kHz thread. The lidar's noise generator lives wherever the instance does; one
-    scan at a time is taken, so the noise sequence is the same as in simulated time."""
+    once into a worker process (the layered costmap is rebuilt there on first use): ray casting holds the
+    GIL for about 10 ms per scan, and in the loop's process that stalls the 1 kHz thread. The lidar's noise
+    generator lives wherever the instance does; one scan at a time is taken, so the noise sequence is the
+    same as in simulated time."""
 
     def __init__(self, config: MissionConfig, room: RoomScenario, limits: MotionLimits):
         frame = room.known.frame
         self.config, self.known, self.frame, self.goal, self.limits = config, room.known, frame, room.goal, limits
-        self.known_distance = distance_transform_edt(room.known.data < OCCUPIED, sampling=frame.resolution)
         self.lidar = Lidar(
             room.true_occupied, frame.resolution, frame.origin[:2], config.lidar, seed=config.seed + 1000
         )
+        self._layers: Optional[_core.LayeredCostmap] = None
 
-    def blocked(self, costmap: Costmap, xs: np.ndarray, ys: np.ndarray) -> bool:
-        """Whether any sample of the path (robot centre) lies on an inscribed, lethal or unknown cell."""
-        if len(xs) == 0:
-            return False
-        rows, cols = self.frame.world_to_cell(xs, ys)
-        rows = np.clip(rows, 0, costmap.shape[0] - 1)
-        cols = np.clip(cols, 0, costmap.shape[1] - 1)
-        return bool((costmap.costs[rows, cols] >= INSCRIBED).any())
+    def __getstate__(self) -> dict:
+        state = dict(self.__dict__)
+        state["_layers"] = None  # the core's object does not pickle; the worker builds its own
+        return state
 
-    def _grown(self, marked: np.ndarray) -> np.ndarray:
-        """The marked cells and those within ``unseen_margin`` of them: an obstacle seen from one side
-        is assumed to extend that far beyond what the lidar has shown of it."""
-        return distance_transform_edt(~marked, sampling=self.frame.resolution) <= self.config.unseen_margin
+    @property
+    def layers(self) -> _core.LayeredCostmap:
+        if self._layers is None:
+            inflation = self.config.inflation()
+            self._layers = _core.LayeredCostmap(
+                costs_from_occupancy(self.known.data),
+                self.frame.resolution,
+                self.frame.origin,
+                inscribed_radius=inflation.inscribed_radius,
+                inflation_radius=inflation.inflation_radius,
+                cost_scaling_factor=inflation.cost_scaling_factor,
+                known_margin=self.config.known_margin,
+                unseen_margin=self.config.unseen_margin,
+            )
+        return self._layers
 
-    def sense(self, t: float, pose_c: np.ndarray, path_x: np.ndarray, path_y: np.ndarray, marked: np.ndarray) -> dict:
-        scan = self.lidar.scan(pose_c, stamp=t)
-        ranges = scan.ranges
-        valid = np.isfinite(ranges) & (ranges >= scan.range_min) & (ranges <= self.config.marking_range)
+    def costmaps(self) -> Tuple[Costmap, Costmap]:
+        """(planning, seen) as they stand."""
+        return Costmap(self.layers.planning(), self.frame), Costmap(self.layers.seen(), self.frame)
+
+    def sense(self, t: float, pose_c: np.ndarray, path_x: np.ndarray, path_y: np.ndarray) -> dict:
+        """A scan from the true pose of C, folded in (:meth:`fold`)."""
+        return self.fold(self.lidar.scan(pose_c, stamp=t), t, path_x, path_y)
+
+    def fold(self, scan, t: float, path_x: np.ndarray, path_y: np.ndarray) -> dict:
+        """Folds a ``LaserScan`` (from any source) into the costmap. ``costmap``, ``seen_costmap`` and
+        ``marked`` are None unless it marked new cells; ``update_ms`` is the time from the scan to both
+        costmaps, ``fold_ms`` the same for every scan."""
+        began = time.perf_counter()
+        x, y, theta = (float(v) for v in scan.sensor_pose)
+        _, new = self.layers.fold_scan(
+            x,
+            y,
+            theta + scan.angle_min,
+            scan.angle_increment,
+            np.asarray(scan.ranges, np.float64),
+            scan.range_min,
+            self.config.marking_range,
+        )
         result = {
             "scan": scan,
             "t": t,
@@ -74,53 +116,37 @@ class Sensing:
             "marked": None,
             "blocked": False,
             "update_ms": None,
+            "fold_ms": None,
         }
-        if not valid.any():
-            return result
-        angles = scan.angles[valid]
-        points = np.column_stack(
-            [scan.sensor_pose[0] + ranges[valid] * np.cos(angles), scan.sensor_pose[1] + ranges[valid] * np.sin(angles)]
-        )
-        rows, cols = self.frame.world_to_cell(points[:, 0], points[:, 1])
-        inside = (rows >= 0) & (rows < marked.shape[0]) & (cols >= 0) & (cols < marked.shape[1])
-        rows, cols = rows[inside], cols[inside]
-        new = (self.known_distance[rows, cols] > self.config.known_margin) & ~marked[rows, cols]
-        if not new.any():
-            return result
-        began = time.perf_counter()
-        marked = marked.copy()
-        marked[rows[new], cols[new]] = True
-        seen = self._costmap(marked)
-        # plan around a margin for the side not seen yet, but replan only when what IS seen blocks the way:
-        # a route planned with the margin then stays clear as the rest of the obstacle comes into view
-        costmap = self._costmap(self._grown(marked)) if self.config.unseen_margin > 0 else seen
-        result.update(
-            costmap=costmap,
-            seen_costmap=seen,
-            marked=marked,
-            update_ms=(time.perf_counter() - began) * 1e3,
-            blocked=self.blocked(seen, path_x, path_y),
-        )
+        if new:
+            planning, seen = self.costmaps()
+            result.update(costmap=planning, seen_costmap=seen, marked=self.layers.marked())
+        result["fold_ms"] = (time.perf_counter() - began) * 1e3
+        if new:
+            result.update(update_ms=result["fold_ms"], blocked=path_blocked(result["seen_costmap"], path_x, path_y))
         return result
 
-    def _costmap(self, obstacles: np.ndarray) -> Costmap:
-        data = self.known.data.copy()
-        data[obstacles] = OCCUPIED
-        return inflate_occupancy(OccupancyMap(data, self.frame), self.config.inflation())
-
-    def plan(
-        self, costmap: Costmap, stop_xy: Tuple[float, float], seen_costmap: Optional[Costmap] = None
-    ) -> Tuple[Reference, float]:
-        """A route from ``stop_xy`` to the goal on ``costmap``; on ``seen_costmap`` (the obstacles as seen,
-        without the unseen margin) when the margin closes every way or covers the stop itself."""
+    def plan(self, start: StartState) -> dict:
+        """A route from ``start`` to the goal on the planning costmap; on the seen one (without the unseen
+        margin) when the margin closes every way or covers the start itself. Returns ``reference`` (None
+        when there is no route: ``error`` says why), ``motion_start``, ``departure`` and ``plan_ms`` (the
+        whole chain: A*, shortcut, curve, time law, point C's reference)."""
         began = time.perf_counter()
-        try:
-            reference, _ = plan_reference(costmap, stop_xy, self.goal, self.limits, self.config.cost_multiplier)
-        except (ValueError, afdsc.NoPathError):
-            if seen_costmap is None or seen_costmap is costmap:
-                raise
-            reference, _ = plan_reference(seen_costmap, stop_xy, self.goal, self.limits, self.config.cost_multiplier)
-        return reference, (time.perf_counter() - began) * 1e3
+        planning, seen = self.costmaps()
+        out = {"reference": None, "motion_start": 0, "departure": None, "error": None}
+        for costmap in (planning, seen):
+            try:
+                route = plan_route(
+                    costmap, start, self.goal, self.limits, name="replan", cost_multiplier=self.config.cost_multiplier
+                )
+            except (ValueError, afdsc.NoPathError) as error:
+                out["error"] = str(error)
+                continue
+            out.update(reference=route.reference, motion_start=route.motion_start, departure=route.departure)
+            out["error"] = None
+            break
+        out["plan_ms"] = (time.perf_counter() - began) * 1e3
+        return out
 
 
 # The worker process of a real-time run: one Sensing instance, pickled in once by the pool's initializer.

@@ -1,9 +1,9 @@
-"""The reference the robot tracks during a run: pieces joined end to end (plan, brake, turn, replan)."""
+"""The reference the robot tracks during a run: pieces joined end to end (plan, replan, brake)."""
 
 from __future__ import annotations
 
 import math
-from typing import Dict, List, Optional, Tuple
+from typing import Dict, List, Tuple
 
 import numpy as np
 
@@ -15,7 +15,7 @@ _FIELDS = ("x", "y", "theta", "v", "omega", "pose", "velocity", "accel")
 
 class ReferenceTrack:
     """The reference as one array per quantity sampled every Ts from t = 0, built from pieces
-    (``plan``, ``brake``, ``turn``, ``replan``); :meth:`cut` drops what lies after a tick."""
+    (``start``, ``plan``, ``replan``, ``brake``); :meth:`cut` drops what lies after a tick."""
 
     def __init__(self, ts: float):
         self.ts = ts
@@ -59,6 +59,24 @@ class ReferenceTrack:
             self.arrays[name] = self.arrays[name][: tick + 1]
         self.pieces = [(kind, a, min(b, tick)) for kind, a, b in self.pieces if a <= tick]
 
+    def hold(self, tick: int) -> None:
+        """Extends the track at rest on its last sample up to ``tick``."""
+        extra = tick + 1 - len(self)
+        if extra <= 0:
+            return
+        for name in _FIELDS:
+            last = self.arrays[name][-1:]
+            if name in ("v", "omega", "velocity", "accel"):
+                last = np.zeros_like(last)
+            self.arrays[name] = np.concatenate([self.arrays[name], np.repeat(last, extra, axis=0)])
+        self.pieces.append(("hold", len(self) - extra, len(self) - 1))
+
+    def state(self, tick: int) -> Tuple[float, float, float, float, float]:
+        """The reference unicycle at ``tick`` (held at the end): the robot's centre x, y, heading, v, ω."""
+        k = min(tick, len(self) - 1)
+        a = self.arrays
+        return tuple(float(a[name][k]) for name in ("x", "y", "theta", "v", "omega"))  # type: ignore[return-value]
+
     def at(self, tick: int) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
         k = min(tick, len(self) - 1)  # after the end: hold the final pose at rest
         if tick >= len(self):
@@ -88,33 +106,3 @@ def braking_reference(track: ReferenceTrack, tick: int, deceleration: float, off
     omega = v * np.interp(s_t, s[keep], kappa)
     v[-1] = omega[-1] = 0.0
     return point_c_reference(t, xs, ys, ths, v, omega, offset, name="brake")
-
-
-def turning_reference(
-    x: float, y: float, theta0: float, theta1: float, max_rate: float, acceleration: float, ts: float, offset: float
-) -> Optional[Reference]:
-    """Turn in place from θ0 to θ1 (shortest way) with a trapezoidal yaw-rate profile; None if aligned."""
-    delta = math.atan2(math.sin(theta1 - theta0), math.cos(theta1 - theta0))
-    if abs(delta) < 1e-4:
-        return None
-    rate = min(max_rate, math.sqrt(abs(delta) * acceleration))
-    ramp = rate / acceleration
-    cruise = abs(delta) / rate - ramp
-    duration = 2 * ramp + cruise
-    t = np.arange(0.0, duration + 0.5 * ts, ts)
-    t[-1] = duration
-    angle = np.where(
-        t < ramp,
-        0.5 * acceleration * t * t,
-        np.where(
-            t < ramp + cruise,
-            0.5 * acceleration * ramp * ramp + rate * (t - ramp),
-            abs(delta) - 0.5 * acceleration * (duration - t) ** 2,
-        ),
-    )
-    omega = np.where(t < ramp, acceleration * t, np.where(t < ramp + cruise, rate, acceleration * (duration - t)))
-    omega = np.clip(omega, 0.0, None) * math.copysign(1.0, delta)
-    theta = theta0 + math.copysign(1.0, delta) * angle
-    omega[-1] = 0.0
-    n = len(t)
-    return point_c_reference(t, np.full(n, x), np.full(n, y), theta, np.zeros(n), omega, offset, name="turn")

@@ -1,4 +1,4 @@
-"""The ``afdsc plan`` verb: A* on a ROS map_server map, the path as JSON and PNG."""
+"""The ``afdsc plan`` verb: the planning chain on a ROS map_server map; the route as JSON and PNG."""
 
 from __future__ import annotations
 
@@ -36,13 +36,18 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--max-speed", type=float, default=MotionLimits.max_speed, help="m/s")
     parser.add_argument("--max-acceleration", type=float, default=MotionLimits.max_acceleration, help="m/s²")
     parser.add_argument("--max-yaw-rate", type=float, default=MotionLimits.max_yaw_rate, help="rad/s")
+    parser.add_argument(
+        "--max-yaw-acceleration", type=float, default=MotionLimits.max_yaw_acceleration, help="rad/s² (default 2)"
+    )
 
 
 def run(args: argparse.Namespace) -> int:
     occupancy = read_rosmap(args.map)
     inflation = InflationConfig(args.robot_radius, max(args.inflation_radius, args.robot_radius), args.cost_scaling)
     costmap = inflate_occupancy(occupancy, inflation)
-    limits = MotionLimits(args.max_speed, args.max_acceleration, args.max_yaw_rate)
+    limits = MotionLimits(
+        args.max_speed, args.max_acceleration, args.max_yaw_rate, max_yaw_acceleration=args.max_yaw_acceleration
+    )
     route = plan_route(
         costmap,
         args.start,

@@ -4,8 +4,9 @@ Values follow Nav2's costmap_2d: 254 lethal (an obstacle), 253 inscribed (the ro
 means a collision: within ``inscribed_radius`` of an obstacle), 255 unknown, and around obstacles, out
 to ``inflation_radius``, ``252·exp(−cost_scaling_factor·(d − inscribed_radius))`` with d the distance
 in metres between cell centres (Nav2's ``InflationLayer::computeCost``). Occupancy values map to costs
-by Nav2's static layer (``lethal_threshold``, ``track_unknown``, ``trinary``). The distance transform
-is SciPy's exact Euclidean one.
+by Nav2's static layer (``lethal_threshold``, ``track_unknown``, ``trinary``). The inflation is the core's
+(``_core.inflate``: an exact Euclidean distance transform in Rust), the same code that updates the
+experiment's layered costmap scan by scan (``_core.LayeredCostmap``).
 """
 
 from __future__ import annotations
@@ -14,7 +15,6 @@ from dataclasses import dataclass
 from typing import Optional
 
 import numpy as np
-from scipy.ndimage import distance_transform_edt
 
 from afdsc import _core
 from afdsc.common import checks
@@ -88,32 +88,19 @@ def costs_from_occupancy(
     return costs
 
 
-def inflation_costs(distance: np.ndarray, config: InflationConfig) -> np.ndarray:
-    """Nav2's cost of a cell at ``distance`` metres from the nearest obstacle (uint8)."""
-    distance = np.asarray(distance, float)
-    decay = (INSCRIBED - 1) * np.exp(-config.cost_scaling_factor * (distance - config.inscribed_radius))
-    costs = np.where(distance <= config.inscribed_radius, INSCRIBED, decay)
-    costs = np.where(distance > config.inflation_radius, FREE, costs)
-    costs = np.where(distance == 0, LETHAL, costs)
-    return np.floor(np.clip(costs, 0, LETHAL)).astype(np.uint8)
-
-
 def inflate(costs: np.ndarray, resolution: float, config: Optional[InflationConfig] = None) -> np.ndarray:
     """Inflates the lethal cells of a cost array (uint8) and keeps the larger cost per cell; an
     unknown cell takes the inflated cost only when it is inscribed or worse (or any cost with
     ``inflate_unknown``), as Nav2 does."""
     config = config or InflationConfig()
-    costs = np.asarray(costs, np.uint8)
-    lethal = costs == LETHAL
-    if not lethal.any():
-        return costs.copy()
-    distance = distance_transform_edt(~lethal, sampling=resolution)
-    inflated = inflation_costs(distance, config)
-    result = np.maximum(costs, inflated)
-    unknown = costs == UNKNOWN
-    takes = inflated > FREE if config.inflate_unknown else inflated >= INSCRIBED
-    result[unknown] = np.where(takes[unknown], inflated[unknown], UNKNOWN)
-    return result.astype(np.uint8)
+    return _core.inflate(
+        np.asarray(costs, np.uint8),
+        float(resolution),
+        inscribed_radius=config.inscribed_radius,
+        inflation_radius=config.inflation_radius,
+        cost_scaling_factor=config.cost_scaling_factor,
+        inflate_unknown=config.inflate_unknown,
+    )
 
 
 def inflate_occupancy(
