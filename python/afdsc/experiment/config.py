@@ -48,7 +48,7 @@ class MissionConfig:
     max_speed: float = 0.5
     max_acceleration: float = 0.5
     max_yaw_rate: float = 1.0
-    turn_acceleration: float = 2.0
+    turn_acceleration: float = 1.0
     marking_range: float = 2.5
     known_margin: float = 0.1
     unseen_margin: float = 0.4

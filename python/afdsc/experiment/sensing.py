@@ -46,7 +46,8 @@ class Sensing:
     replanning (:func:`afdsc.nav.route.plan_route`).
 
     Two costmaps come out of each fold: ``seen`` (the map and the marked cells) judges whether a route is
-    blocked; ``planning`` (the marks grown by ``unseen_margin``: an obstacle seen from one side is assumed to
+    blocked; ``planning`` (each mark grown by ``unseen_margin``, lethal within it and inflated from its edge:
+    an obstacle seen from one side is assumed to
     extend that far beyond what the lidar has shown of it) is what routes are planned on, so a route stays
     clear as the rest of the obstacle comes into view.
 
@@ -123,7 +124,8 @@ class Sensing:
             result.update(costmap=planning, seen_costmap=seen, marked=self.layers.marked())
         result["fold_ms"] = (time.perf_counter() - began) * 1e3
         if new:
-            result.update(update_ms=result["fold_ms"], blocked=path_blocked(result["seen_costmap"], path_x, path_y))
+            blocked = self.layers.blocked(np.asarray(path_x, np.float64), np.asarray(path_y, np.float64))
+            result.update(update_ms=result["fold_ms"], blocked=blocked)
         return result
 
     def plan(self, start: StartState) -> dict:

@@ -68,70 +68,96 @@ impl Edt {
     /// (called with the grid's row-major index) is true; [`FAR`] where there is none. The result, row-major
     /// over the window, is in `self.out`.
     pub fn run(&mut self, window: Window, grid_cols: usize, feature: impl Fn(usize) -> bool) {
+        self.run_within(window, grid_cols, usize::MAX, feature);
+    }
+
+    /// As [`Edt::run`], exact where the distance is at most `reach` cells; farther cells get some value
+    /// above `reach²` ([`FAR`] or their distance). Bounding the reach lets rows without a feature near them
+    /// be skipped, which is most of a costmap update's window.
+    pub fn run_within(&mut self, window: Window, grid_cols: usize, reach: usize, feature: impl Fn(usize) -> bool) {
         let (rows, cols) = (window.rows(), window.cols());
         self.out.clear();
         self.out.resize(rows * cols, FAR);
         if rows == 0 || cols == 0 {
             return;
         }
-        // pass 1, along each column: the 1-D distance to the nearest feature in that column, squared
-        self.column.resize(rows, 0.0);
-        for c in 0..cols {
-            let mut last: Option<usize> = None;
-            for r in 0..rows {
-                if feature((window.row0 + r) * grid_cols + window.col0 + c) {
-                    last = Some(r);
-                }
-                self.column[r] = last.map_or(f64::INFINITY, |l| (r - l) as f64);
-            }
-            let mut next: Option<usize> = None;
-            for r in (0..rows).rev() {
-                if self.column[r] == 0.0 {
-                    next = Some(r);
-                }
-                let below = next.map_or(f64::INFINITY, |n| (n - r) as f64);
-                let d = self.column[r].min(below);
-                self.out[r * cols + c] = if d.is_finite() { d * d } else { FAR };
+        let reach = if reach >= rows.max(cols) {
+            f64::INFINITY
+        } else {
+            reach as f64
+        };
+        // pass 1, along each column (swept row by row, so the grid is read in its own order): the distance to
+        // the nearest feature above, then below, in the same column, squared (farther than the reach: FAR)
+        self.column.clear();
+        self.column.resize(cols, f64::INFINITY);
+        for r in 0..rows {
+            let start = (window.row0 + r) * grid_cols + window.col0;
+            let row = &mut self.out[r * cols..(r + 1) * cols];
+            for (c, (last, value)) in self.column.iter_mut().zip(row.iter_mut()).enumerate() {
+                *last = if feature(start + c) { 0.0 } else { *last + 1.0 };
+                *value = *last;
             }
         }
-        // pass 2, along each row: the lower envelope of the parabolas (q − p)² + f(p)
+        self.column.fill(f64::INFINITY);
         self.line.resize(cols, 0.0);
         self.envelope.resize(cols, 0);
         self.bounds.resize(cols + 1, 0.0);
-        for r in 0..rows {
+        for r in (0..rows).rev() {
             let row = &mut self.out[r * cols..(r + 1) * cols];
-            self.line.copy_from_slice(row);
-            let f = &self.line;
-            let (v, z) = (&mut self.envelope, &mut self.bounds);
-            let mut k = 0usize;
-            v[0] = 0;
-            z[0] = f64::NEG_INFINITY;
-            z[1] = f64::INFINITY;
-            for q in 1..cols {
-                let fq = f[q] + (q * q) as f64;
-                let mut s;
-                loop {
-                    let p = v[k];
-                    s = (fq - (f[p] + (p * p) as f64)) / (2.0 * (q - p) as f64);
-                    if s > z[k] {
-                        break;
-                    }
-                    k -= 1; // z[0] is −∞, so k never goes below 0
-                }
-                k += 1;
-                v[k] = q;
-                z[k] = s;
-                z[k + 1] = f64::INFINITY;
+            let mut near = false;
+            for (below, value) in self.column.iter_mut().zip(row.iter_mut()) {
+                *below = if *value == 0.0 { 0.0 } else { *below + 1.0 };
+                let d = value.min(*below);
+                let kept = d.is_finite() && d <= reach;
+                near |= kept;
+                *value = if kept { d * d } else { FAR };
             }
-            let mut k = 0usize;
-            for (q, value) in row.iter_mut().enumerate() {
-                while z[k + 1] < q as f64 {
-                    k += 1;
-                }
+            if near {
+                Self::lower_envelope(row, &mut self.line, &mut self.envelope, &mut self.bounds);
+            }
+        }
+    }
+
+    /// Pass 2 on one row: the lower envelope of the parabolas (q − p)² + f(p) over the p with f(p) < FAR.
+    fn lower_envelope(row: &mut [f64], f: &mut Vec<f64>, v: &mut [usize], z: &mut [f64]) {
+        f.clear();
+        f.extend_from_slice(row);
+        let mut k = 0usize;
+        let mut first = true;
+        for q in 0..row.len() {
+            if f[q] >= FAR {
+                continue;
+            }
+            let fq = f[q] + (q * q) as f64;
+            if first {
+                v[0] = q;
+                z[0] = f64::NEG_INFINITY;
+                z[1] = f64::INFINITY;
+                first = false;
+                continue;
+            }
+            let mut s;
+            loop {
                 let p = v[k];
-                let dq = q.abs_diff(p) as f64;
-                *value = (dq * dq + f[p]).min(FAR);
+                s = (fq - (f[p] + (p * p) as f64)) / (2.0 * (q - p) as f64);
+                if s > z[k] {
+                    break;
+                }
+                k -= 1; // z[0] is −∞, so k never goes below 0
             }
+            k += 1;
+            v[k] = q;
+            z[k] = s;
+            z[k + 1] = f64::INFINITY;
+        }
+        let mut k = 0usize;
+        for (q, value) in row.iter_mut().enumerate() {
+            while z[k + 1] < q as f64 {
+                k += 1;
+            }
+            let p = v[k];
+            let dq = q.abs_diff(p) as f64;
+            *value = dq * dq + f[p];
         }
     }
 }
@@ -185,7 +211,17 @@ mod tests {
             edt.run(w, cols, |i| mask[i]);
             assert_eq!(edt.out, brute(&mask, rows, cols, w), "round {round}");
             edt.run(Window::full(rows, cols), cols, |i| mask[i]);
-            assert_eq!(edt.out, brute(&mask, rows, cols, Window::full(rows, cols)));
+            let exact = brute(&mask, rows, cols, Window::full(rows, cols));
+            assert_eq!(edt.out, exact);
+            let reach = (next() % 6) as usize;
+            edt.run_within(Window::full(rows, cols), cols, reach, |i| mask[i]);
+            for (got, want) in edt.out.iter().zip(&exact) {
+                if *want <= (reach * reach) as f64 {
+                    assert_eq!(got, want);
+                } else {
+                    assert!(*got > (reach * reach) as f64);
+                }
+            }
         }
     }
 }

@@ -2,13 +2,15 @@
 //! inflated once), an obstacle layer of marked cells, and two outputs, both inflated as a whole map
 //! would be:
 //! - `seen`: the map plus the marked cells: what is known to be there (the blockage check);
-//! - `planning`: the map plus every cell within `unseen_margin` of a marked cell, since an obstacle seen
-//!   from one side is assumed to extend that far beyond what the lidar has shown of it (routes).
+//! - `planning`: the map plus every marked obstacle grown by `unseen_margin` (cells within the margin of
+//!   a mark are lethal, and the inflation counts from the margin's edge), since an obstacle seen from one
+//!   side is assumed to extend that far beyond what the lidar has shown of it (routes).
 //!
 //! Folding a scan marks the echoes that the map does not explain (farther than `known_margin` from a
 //! mapped obstacle, not marked before) and recomputes both outputs only in the window those cells can
 //! change: their bounding box grown by the unseen margin and the inflation radius (Nav2's
-//! `updateBounds` / `updateCosts`). Marks are never cleared.
+//! `updateBounds` / `updateCosts`), from one distance transform of the marks there. Marks are never
+//! cleared.
 
 use super::edt::{Edt, Window, FAR};
 use super::{combine, CostTable, Inflation, MapFrame, LETHAL};
@@ -45,15 +47,13 @@ pub struct LayeredCostmap {
     frame: MapFrame,
     inflation: Inflation,
     table: CostTable,
-    /// The unseen margin's reach in whole cells.
-    margin_cells: usize,
-    unseen_margin: f64,
+    /// The planning output's: the cost as if each mark were `unseen_margin` larger.
+    grown_table: CostTable,
     base: Vec<u8>,
     static_inflated: Vec<u8>,
     /// An echo in this cell is the mapped obstacle (within `known_margin` of it).
     explained: Vec<bool>,
     marked: Vec<bool>,
-    grown: Vec<bool>,
     seen: Vec<u8>,
     planning: Vec<u8>,
     marked_count: usize,
@@ -94,7 +94,6 @@ impl LayeredCostmap {
         // the static layer's own inflation, without the cells' own values (combined per output)
         let own_free: Vec<u8> = base.iter().map(|&v| if v == LETHAL { LETHAL } else { 0 }).collect();
         let static_only = super::inflate(&own_free, rows, cols, resolution, &inflation)?;
-        let margin_cells = (unseen_margin / resolution).floor() as usize;
         let seen: Vec<u8> = base
             .iter()
             .zip(&static_only)
@@ -106,15 +105,13 @@ impl LayeredCostmap {
             frame,
             inflation,
             table,
-            margin_cells,
-            unseen_margin,
+            grown_table: CostTable::grown(&inflation, resolution, unseen_margin),
             planning: seen.clone(),
             seen,
             base,
             static_inflated: static_only,
             explained,
             marked: vec![false; rows * cols],
-            grown: vec![false; rows * cols],
             marked_count: 0,
             edt,
             scratch: Vec::new(),
@@ -138,7 +135,7 @@ impl LayeredCostmap {
         &self.seen
     }
 
-    /// The map plus the marked cells grown by the unseen margin, inflated.
+    /// The map plus the marked obstacles grown by the unseen margin, inflated.
     pub fn planning(&self) -> &[u8] {
         &self.planning
     }
@@ -154,6 +151,17 @@ impl LayeredCostmap {
 
     pub fn marked_count(&self) -> usize {
         self.marked_count
+    }
+
+    /// Whether any of the world points (a path's samples) lies on a cell of `seen` that is inscribed, lethal
+    /// or unknown; points outside the grid count as the nearest cell on its border.
+    pub fn blocked(&self, xs: &[f64], ys: &[f64]) -> bool {
+        xs.iter().zip(ys).any(|(&x, &y)| {
+            let (row, col) = self.frame.cell_of(self.frame.world_to_map(x, y));
+            let row = row.clamp(0, self.rows as i64 - 1) as usize;
+            let col = col.clamp(0, self.cols as i64 - 1) as usize;
+            self.seen[row * self.cols + col] >= super::INSCRIBED
+        })
     }
 
     /// Folds a scan in (see the module documentation).
@@ -233,56 +241,27 @@ impl LayeredCostmap {
     /// Recomputes both outputs where marks inside `bbox` can change them; returns that window.
     fn update(&mut self, bbox: Window) -> Window {
         let (rows, cols) = (self.rows, self.cols);
-        let reach = self.table.reach;
-        let margin = self.margin_cells + 1;
-        // seen costs change within `reach` of a new mark; the grown mask within the margin, and the
-        // planning costs within the margin plus `reach`
-        let seen_out = bbox.grown(reach, rows, cols);
-        let grown_out = bbox.grown(margin, rows, cols);
-        let planning_out = bbox.grown(margin + reach, rows, cols);
-        // distances to marks, valid up to `reach` (seen) and up to the margin (the grown mask) for every
-        // cell of those windows
-        let marks_window = planning_out.grown(reach.max(margin), rows, cols);
+        let reach = self.grown_table.reach.max(self.table.reach);
+        // the costs change within `reach` of a new mark, and depend on the marks within `reach` of a cell
+        let out = bbox.grown(reach, rows, cols);
+        let marks_window = out.grown(reach, rows, cols);
         let marked = &self.marked;
-        self.edt.run(marks_window, cols, |i| marked[i]);
+        self.edt.run_within(marks_window, cols, reach, |i| marked[i]);
         let inflate_unknown = self.inflation.inflate_unknown;
-        for r in seen_out.row0..seen_out.row1 {
-            for c in seen_out.col0..seen_out.col1 {
+        let width = marks_window.cols();
+        for r in out.row0..out.row1 {
+            let distances = &self.edt.out[(r - marks_window.row0) * width..];
+            for c in out.col0..out.col1 {
                 let i = r * cols + c;
-                let d2 = self.edt.out[(r - marks_window.row0) * marks_window.cols() + c - marks_window.col0];
+                let d2 = distances[c - marks_window.col0];
+                let statics = self.static_inflated[i];
                 let own = if self.marked[i] { LETHAL } else { self.base[i] };
-                let inflated = self.static_inflated[i].max(self.table.cost(d2));
-                self.seen[i] = combine(own, inflated, inflate_unknown);
+                self.seen[i] = combine(own, statics.max(self.table.cost(d2)), inflate_unknown);
+                let grown = self.grown_table.cost(d2);
+                let own = if grown == LETHAL { LETHAL } else { self.base[i] };
+                self.planning[i] = combine(own, statics.max(grown), inflate_unknown);
             }
         }
-        if self.unseen_margin <= 0.0 {
-            for r in planning_out.row0..planning_out.row1 {
-                let row = r * cols;
-                self.planning[row + planning_out.col0..row + planning_out.col1]
-                    .copy_from_slice(&self.seen[row + planning_out.col0..row + planning_out.col1]);
-            }
-            return seen_out;
-        }
-        for r in grown_out.row0..grown_out.row1 {
-            for c in grown_out.col0..grown_out.col1 {
-                let d2 = self.edt.out[(r - marks_window.row0) * marks_window.cols() + c - marks_window.col0];
-                if d2 < FAR && d2.sqrt() * self.frame.resolution <= self.unseen_margin {
-                    self.grown[r * cols + c] = true;
-                }
-            }
-        }
-        let grown_window = planning_out.grown(reach, rows, cols);
-        let grown = &self.grown;
-        self.edt.run(grown_window, cols, |i| grown[i]);
-        for r in planning_out.row0..planning_out.row1 {
-            for c in planning_out.col0..planning_out.col1 {
-                let i = r * cols + c;
-                let d2 = self.edt.out[(r - grown_window.row0) * grown_window.cols() + c - grown_window.col0];
-                let own = if self.grown[i] { LETHAL } else { self.base[i] };
-                let inflated = self.static_inflated[i].max(self.table.cost(d2));
-                self.planning[i] = combine(own, inflated, inflate_unknown);
-            }
-        }
-        planning_out
+        out
     }
 }

@@ -75,10 +75,23 @@ pub struct CostTable {
 
 impl CostTable {
     pub fn new(inflation: &Inflation, resolution: f64) -> Self {
-        let cells = inflation.inflation_radius / resolution;
+        Self::grown(inflation, resolution, 0.0)
+    }
+
+    /// The cost of a cell as if every obstacle were `margin` metres larger: lethal within the margin,
+    /// inflated from its edge (`margin` 0: [`CostTable::new`]).
+    pub fn grown(inflation: &Inflation, resolution: f64, margin: f64) -> Self {
+        let cells = (inflation.inflation_radius + margin) / resolution;
         let reach = cells.floor() as usize + 1;
         let by_d2 = (0..=reach * reach)
-            .map(|d2| inflation.cost((d2 as f64).sqrt() * resolution))
+            .map(|d2| {
+                let distance = (d2 as f64).sqrt() * resolution;
+                if distance <= margin {
+                    LETHAL
+                } else {
+                    inflation.cost(distance - margin)
+                }
+            })
             .collect();
         Self { by_d2, reach }
     }

@@ -70,7 +70,8 @@ fn inflate_rejects_bad_arguments() {
         .contains("inflation_radius"));
 }
 
-/// The outputs a whole-map computation gives for `marks` (what the windowed updates must equal).
+/// The outputs a whole-map computation gives for `marks` (what the windowed updates must equal): `seen`
+/// inflates the map and the marks; `planning` treats each mark as `margin` larger, from brute-force distances.
 fn from_scratch(base: &[u8], marks: &[bool], rows: usize, cols: usize, res: f64, margin: f64) -> (Vec<u8>, Vec<u8>) {
     let mut seen_base = base.to_vec();
     for (i, &m) in marks.iter().enumerate() {
@@ -79,15 +80,28 @@ fn from_scratch(base: &[u8], marks: &[bool], rows: usize, cols: usize, res: f64,
         }
     }
     let seen = inflate(&seen_base, rows, cols, res, &inflation()).unwrap();
-    let mut edt = edt::Edt::default();
-    edt.run(Window::full(rows, cols), cols, |i| marks[i]);
-    let mut grown_base = base.to_vec();
-    for (i, &d2) in edt.out.iter().enumerate() {
-        if d2 < edt::FAR && d2.sqrt() * res <= margin {
-            grown_base[i] = LETHAL;
-        }
-    }
-    (seen, inflate(&grown_base, rows, cols, res, &inflation()).unwrap())
+    let lethal_only: Vec<u8> = base.iter().map(|&v| if v == LETHAL { LETHAL } else { 0 }).collect();
+    let statics = inflate(&lethal_only, rows, cols, res, &inflation()).unwrap();
+    let marked: Vec<usize> = (0..rows * cols).filter(|&i| marks[i]).collect();
+    let planning = (0..rows * cols)
+        .map(|i| {
+            let (r, c) = ((i / cols) as f64, (i % cols) as f64);
+            let d = marked
+                .iter()
+                .map(|&m| ((m / cols) as f64 - r).hypot((m % cols) as f64 - c) * res)
+                .fold(f64::INFINITY, f64::min);
+            let grown = if d <= margin {
+                LETHAL
+            } else if d.is_finite() {
+                inflation().cost(d - margin)
+            } else {
+                0
+            };
+            let own = if grown == LETHAL { LETHAL } else { base[i] };
+            combine(own, statics[i].max(grown), false)
+        })
+        .collect();
+    (seen, planning)
 }
 
 #[test]
@@ -174,10 +188,16 @@ fn a_scan_marks_only_what_the_map_does_not_explain() {
     let index = row as usize * cols + col as usize;
     assert!(layered.marked()[index] && layered.marked_count() == 1);
     assert_eq!(layered.seen()[index], LETHAL);
-    // the margin: 0.2 m beyond the echo is an obstacle for planning, not for the blockage check
+    // the margin: 0.2 m beyond the echo is an obstacle for planning, not for the blockage check, and the
+    // inflation counts from the margin's edge (0.3 m from it, 0.5 m from the echo: still inscribed)
     let beyond = index + 4 * cols;
     assert_eq!(layered.planning()[beyond], LETHAL);
     assert_eq!(layered.seen()[beyond], INSCRIBED);
+    assert_eq!(layered.planning()[index - 10 * cols], INSCRIBED);
+    assert!(layered.seen()[index - 10 * cols] < INSCRIBED);
     // folding the same scan again changes nothing
     assert_eq!(layered.fold_scan(&scan).new_cells, 0);
+    // a path through the box's inscribed zone is blocked; one 0.5 m to the side of it is not
+    assert!(layered.blocked(&[0.0, 0.5, 1.0], &[0.6, 0.6, 0.6]));
+    assert!(!layered.blocked(&[-0.5, 0.0, 0.1], &[0.6, 0.6, 0.6]));
 }

@@ -154,6 +154,21 @@ impl LayeredCostmap {
         Ok(self.inner.fold_cells(&pairs).new_cells)
     }
 
+    /// Whether any of the world points (xs, ys: a path's samples) lies on an inscribed, lethal or unknown cell
+    /// of `seen()`.
+    fn blocked(&self, py: Python<'_>, xs: PyReadonlyArray1<'_, f64>, ys: PyReadonlyArray1<'_, f64>) -> PyResult<bool> {
+        let (xs, ys) = (xs.as_array(), ys.as_array());
+        if xs.len() != ys.len() {
+            return Err(
+                ParameterError::new("ys", format!("expected {} values like xs, got {}", xs.len(), ys.len())).into(),
+            );
+        }
+        let (xs, ys) = (xs.as_standard_layout(), ys.as_standard_layout());
+        let (xs, ys) = (xs.as_slice().expect("contiguous"), ys.as_slice().expect("contiguous"));
+        let inner = &self.inner;
+        Ok(py.detach(|| inner.blocked(xs, ys)))
+    }
+
     /// The map plus the marked cells, inflated (a new uint8 array).
     fn seen<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<u8>> {
         grid2(py, self.inner.seen().to_vec(), self.inner.rows(), self.inner.cols())

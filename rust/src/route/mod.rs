@@ -397,7 +397,7 @@ fn depart_moving(
     let theta = lead.end_theta();
     let lead_clear = curve::piece_clear(grid, &lead, MAX_FREE);
     let (sin, cos) = theta.sin_cos();
-    let mut best: Option<(f64, Departed)> = None;
+    let mut candidates: Vec<(f64, Polyline, Vec<Piece>)> = Vec::new();
     let mut why = String::from("no straight run along the heading is clear");
     if !lead_clear {
         why = "the start's curvature cannot be straightened out on free cells".into();
@@ -437,21 +437,30 @@ fn depart_moving(
                 continue;
             }
         };
+        // compared on samples 4× sparser (what matters is which is soonest), the winner sampled finely
+        let samples = sample(&pieces, lead.p0, lead.theta0, 4.0 * spacing);
+        if let Err(PlanError::Infeasible(reason)) = check_clear(grid, &samples) {
+            why = reason;
+            continue;
+        }
+        match speed_profile(&samples, limits, v_start) {
+            Ok(profile) => candidates.push((profile.duration(), candidate, pieces)),
+            Err(reason) => why = reason,
+        }
+    }
+    candidates.sort_by(|a, b| a.0.total_cmp(&b.0));
+    for (_, candidate, pieces) in candidates {
         let samples = sample(&pieces, lead.p0, lead.theta0, spacing);
         if let Err(PlanError::Infeasible(reason)) = check_clear(grid, &samples) {
             why = reason;
             continue;
         }
         match speed_profile(&samples, limits, v_start) {
-            Ok(profile) => {
-                let duration = profile.duration();
-                if best.as_ref().is_none_or(|(d, _)| duration < *d) {
-                    best = Some((duration, (candidate, samples, profile)));
-                }
-            }
+            Ok(profile) => return Ok((candidate, samples, profile)),
             Err(reason) => why = reason,
         }
     }
-    best.map(|(_, departed)| departed)
-        .ok_or_else(|| PlanError::Infeasible(format!("no route from the moving start within the limits: {why}")))
+    Err(PlanError::Infeasible(format!(
+        "no route from the moving start within the limits: {why}"
+    )))
 }
