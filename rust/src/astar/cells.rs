@@ -13,6 +13,13 @@ pub(super) trait CellModel {
     fn describe(&self, index: usize) -> String;
     /// Every passable cell costs its step length (factor 1).
     const UNIFORM: bool;
+    /// Cells `index`, `index + 1`, `index + 2` passable, as bits 0, 1, 2 (all three inside the grid).
+    #[inline(always)]
+    fn passable_three(&self, index: usize) -> usize {
+        self.passable(index) as usize
+            | (self.passable(index + 1) as usize) << 1
+            | (self.passable(index + 2) as usize) << 2
+    }
 }
 
 pub(super) struct Occupancy<'a>(pub(super) &'a [bool]);
@@ -29,6 +36,13 @@ impl CellModel for Occupancy<'_> {
     }
     fn describe(&self, _: usize) -> String {
         "occupied".into()
+    }
+    #[inline(always)]
+    fn passable_three(&self, index: usize) -> usize {
+        let [a, b, c] = self.0[index..index + 3] else {
+            unreachable!("three cells")
+        };
+        (!a) as usize | ((!b) as usize) << 1 | ((!c) as usize) << 2
     }
 }
 

@@ -110,6 +110,104 @@ impl RadixHeap {
     }
 }
 
+/// The open list of canonical A* on uniform 8-connected grids: a circular array of buckets, keyed by f in
+/// fixed point ([`BucketQueue::key`]: 2⁻²⁸ resolution, far finer than the ~10⁻⁵ by which the distinct costs
+/// a + b√2 of such a search differ, so keys tie exactly when f-costs do).
+///
+/// With a consistent heuristic every f pushed lies between the f last popped and that plus the largest
+/// step plus the largest change of the heuristic (2√2 on a uniform grid), so a ring of buckets of width
+/// 2⁻⁵ covering a window of 4 holds every open entry. An entry is 8 bytes, the key's bits below the bucket's
+/// and the cell; a push is O(1), a bucket is sorted once when it becomes the current one, and entries
+/// pushed into it after that (nearly all exact ties, which go on top) are inserted in place. Ties pop
+/// last-in first-out, and a key below the last popped is raised to it, as in the radix heap. Measured on
+/// a random 1000² grid (cachegrind): a third of the radix heap's instructions and misses in the open list.
+pub(crate) struct BucketQueue {
+    buckets: Vec<Vec<(u32, u32)>>,
+    /// Absolute number of the current bucket (key >> LOW_BITS).
+    current: u64,
+    sorted: bool,
+    len: usize,
+    /// The last key popped: a key below it is raised to it, as in the radix heap.
+    last: u64,
+}
+
+impl BucketQueue {
+    /// Bits of a key below its bucket number: buckets are 2^(LOW_BITS − FRACTION_BITS) wide in f.
+    const LOW_BITS: u32 = 23;
+    const FRACTION_BITS: u32 = 28;
+    /// Buckets in the ring: 4 units of f.
+    const COUNT: usize = 1 << (2 + Self::FRACTION_BITS - Self::LOW_BITS);
+
+    pub(crate) fn new() -> Self {
+        Self {
+            buckets: (0..Self::COUNT).map(|_| Vec::new()).collect(),
+            current: 0,
+            sorted: false,
+            len: 0,
+            last: 0,
+        }
+    }
+
+    /// The fixed-point key of an f-cost (≥ 0).
+    #[inline(always)]
+    pub(crate) fn key(f: f64) -> u64 {
+        (f * (1u64 << Self::FRACTION_BITS) as f64) as u64
+    }
+
+    /// Adds `index` with key `key` (at most the ring's window above the last popped).
+    #[inline(always)]
+    pub(crate) fn push(&mut self, key: u64, index: u32) {
+        let key = key.max(self.last);
+        let number = key >> Self::LOW_BITS;
+        if self.len == 0 || number < self.current {
+            // an empty ring starts where its first entry is; before the first pop an entry may come below it
+            self.current = number;
+            self.sorted = false;
+        }
+        debug_assert!(
+            number - self.current < Self::COUNT as u64,
+            "f beyond the queue's window"
+        );
+        let low = (key & ((1 << Self::LOW_BITS) - 1)) as u32;
+        let bucket = &mut self.buckets[number as usize & (Self::COUNT - 1)];
+        if number == self.current && self.sorted {
+            // pop() takes from the end: keys descending, and among equal keys the newest last
+            let at = bucket.partition_point(|&(k, _)| k >= low);
+            bucket.insert(at, (low, index));
+        } else {
+            bucket.push((low, index));
+        }
+        self.len += 1;
+    }
+
+    /// The entry with the smallest key (the newest among equal ones), as (key, index), or `None` when empty.
+    #[inline(always)]
+    pub(crate) fn pop(&mut self) -> Option<(u64, u32)> {
+        if self.len == 0 {
+            return None;
+        }
+        loop {
+            let bucket = &mut self.buckets[self.current as usize & (Self::COUNT - 1)];
+            if let Some(&(low, index)) = bucket.last() {
+                if !self.sorted {
+                    // stable: equal keys keep their push order, so the newest is popped first
+                    if bucket.len() > 1 {
+                        bucket.sort_by_key(|&(key, _)| std::cmp::Reverse(key));
+                    }
+                    self.sorted = true;
+                    continue;
+                }
+                bucket.pop();
+                self.len -= 1;
+                self.last = self.current << Self::LOW_BITS | low as u64;
+                return Some((self.last, index));
+            }
+            self.current += 1;
+            self.sorted = false;
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -153,6 +251,46 @@ mod tests {
             }
             assert!(heap.pop().is_none());
         }
+    }
+
+    #[test]
+    fn bucket_queue_pops_like_the_radix_heap_on_a_windowed_monotone_sequence() {
+        let mut state = 3u64;
+        let mut next = move || {
+            state = state
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (state >> 11) as f64 / (1u64 << 53) as f64
+        };
+        for round in 0..100 {
+            let (mut buckets, mut radix) = (BucketQueue::new(), RadixHeap::new());
+            let mut last = 10.0 * next();
+            for step in 0..(200 + 20 * round) {
+                if next() < 0.6 || radix_is_empty(&radix) {
+                    // within 2√2 of the last popped; a few exact ties and a few a hair below it
+                    let f = match (next() * 8.0) as u32 {
+                        0 => last,
+                        1 => last - 1e-13,
+                        _ => last + 2.8 * next(),
+                    };
+                    let f = f.max(0.0);
+                    buckets.push(BucketQueue::key(f), step as u32);
+                    radix.push(BucketQueue::key(f), step as u32);
+                } else {
+                    let (a, b) = (buckets.pop().unwrap(), radix.pop().unwrap());
+                    assert_eq!(a, b, "round {round} step {step}");
+                    last = last.max(a.0 as f64 / (1u64 << 28) as f64);
+                }
+            }
+            while let Some(b) = radix.pop() {
+                assert_eq!(buckets.pop().unwrap(), b);
+            }
+            assert!(buckets.pop().is_none());
+        }
+    }
+
+    fn radix_is_empty(heap: &RadixHeap) -> bool {
+        heap.buckets.iter().all(Vec::is_empty)
     }
 
     #[test]

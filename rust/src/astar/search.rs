@@ -30,6 +30,8 @@ pub(super) struct Search {
     pub(super) slots: Vec<u64>,
     /// A* on a 4-connected uniform grid instead: see [`GRID4_BITS`].
     pub(super) slots4: Vec<u32>,
+    /// Canonical A* on an 8-connected uniform grid instead: see `canonical::A_SHIFT`.
+    pub(super) slots8: Vec<u32>,
     pub(super) open: RadixHeap,
     pub(super) expansions: usize,
     pub(super) goal: (usize, f64),
@@ -40,6 +42,7 @@ impl Search {
     pub(super) fn new(rows: usize, cols: usize, options: &PlanOptions, uniform: bool) -> Self {
         let len = rows * cols;
         let grid4 = options.algorithm == Algorithm::AStar && uniform && !options.diagonal && len < 1 << GRID4_BITS;
+        let canonical = options.algorithm == Algorithm::AStar && uniform && options.diagonal && !options.corner_cutting;
         Self {
             rows,
             cols,
@@ -48,12 +51,13 @@ impl Search {
             } else {
                 Vec::new()
             },
-            slots: if options.algorithm == Algorithm::AStar && !grid4 {
+            slots: if options.algorithm == Algorithm::AStar && !grid4 && !canonical {
                 vec![0; len]
             } else {
                 Vec::new()
             },
             slots4: if grid4 { vec![0; len] } else { Vec::new() },
+            slots8: if canonical { vec![0; len] } else { Vec::new() },
             open: RadixHeap::new(),
             expansions: 0,
             goal: (0, 0.0),
@@ -76,6 +80,16 @@ impl Search {
     ) -> Result<Vec<usize>, PlanError> {
         let found = match options.algorithm {
             Algorithm::AStar if !self.slots4.is_empty() => self.astar_grid4(model, start, goal, options),
+            Algorithm::AStar if !self.slots8.is_empty() => match self.astar_canonical(model, start, goal, options)? {
+                Some(found) => Ok(found),
+                None => {
+                    // a path longer than the 4-byte state holds: the 8-byte A* from scratch
+                    self.slots8 = Vec::new();
+                    self.slots = vec![0; self.rows * self.cols];
+                    self.open = RadixHeap::new();
+                    self.astar(model, start, goal, options)
+                }
+            },
             Algorithm::AStar => self.astar(model, start, goal, options),
             Algorithm::Jps => self.jps(model, start, goal, options),
         }?;
@@ -89,6 +103,11 @@ impl Search {
         }
         if !self.slots4.is_empty() {
             let (cells, cost) = self.astar_path(model, start, goal, |index| self.slots4[index] as u64 & 0b11);
+            self.goal = (goal, cost);
+            return Ok(cells);
+        }
+        if !self.slots8.is_empty() {
+            let (cells, cost) = self.astar_path(model, start, goal, |index| self.slots8[index] as u64 & 0b111);
             self.goal = (goal, cost);
             return Ok(cells);
         }

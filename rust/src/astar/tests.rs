@@ -327,3 +327,46 @@ fn astar_and_jps_match_dijkstra_on_random_grids() {
         }
     }
 }
+
+#[test]
+fn a_path_longer_than_the_compact_state_holds_falls_back_to_the_full_search() {
+    // 20,000 straight moves: more than the 4-byte canonical state counts (2^14 - 1)
+    let cells = vec![false; 2 * 20_001];
+    let grid = Grid::occupancy(&cells, 2, 20_001).unwrap();
+    let path = plan(&grid, (0, 0), (0, 20_000), &PlanOptions::default()).unwrap();
+    assert_eq!(path.cost, 20_000.0);
+    assert_eq!(path.cells.len(), 20_001);
+    // one just within the limit fits: 15,700 straight and 300 diagonal moves
+    let cells = vec![false; 16_001 * 301];
+    let grid = Grid::occupancy(&cells, 16_001, 301).unwrap();
+    let path = plan(&grid, (0, 0), (16_000, 300), &PlanOptions::default()).unwrap();
+    let optimum = 15_700.0 + 300.0 * SQRT_2;
+    assert!(
+        (path.cost - optimum).abs() < 1e-12 * optimum,
+        "{} vs {optimum}",
+        path.cost
+    );
+}
+
+#[test]
+fn canonical_pruning_keeps_every_cost_optimal_against_dijkstra_on_dense_grids() {
+    // dense obstacles force turns everywhere: the forced-neighbour rules carry the search
+    for (seed, density) in [(1u64, 0.3), (2, 0.35), (3, 0.4), (4, 0.25)] {
+        let (rows, cols) = (40, 50);
+        let mut cells = random_grid(rows, cols, density, seed);
+        cells[0] = false;
+        let options = PlanOptions::default();
+        let dist = dijkstra(&cells, rows, cols, 0, &options);
+        let grid = Grid::occupancy(&cells, rows, cols).unwrap();
+        for goal in (0..rows * cols).step_by(7) {
+            let found = plan(&grid, (0, 0), (goal / cols, goal % cols), &options);
+            match found {
+                Ok(path) => {
+                    assert!((path.cost - dist[goal]).abs() < 1e-9, "seed {seed} goal {goal}");
+                    check_path(&path, &cells, cols, (0, 0));
+                }
+                Err(_) => assert!(cells[goal] || dist[goal].is_infinite()),
+            }
+        }
+    }
+}
