@@ -170,8 +170,9 @@ impl BucketQueue {
         );
         let low = (key & ((1 << Self::LOW_BITS) - 1)) as u32;
         let bucket = &mut self.buckets[number as usize & (Self::COUNT - 1)];
-        if number == self.current && self.sorted {
-            // pop() takes from the end: keys descending, and among equal keys the newest last
+        if number == self.current && self.sorted && bucket.last().is_some_and(|&(top, _)| low > top) {
+            // pop() takes from the end: keys descending, and among equal keys the newest last (an exact tie
+            // with the top, the common case, is simply pushed)
             let at = bucket.partition_point(|&(k, _)| k >= low);
             bucket.insert(at, (low, index));
         } else {

@@ -12,11 +12,14 @@ use super::{octile, Algorithm, Path, PlanError, PlanOptions};
 /// paths whose costs agree to ~14 digits; the cost reported is summed again along the path, exactly as
 /// an untruncated search would have accumulated it.
 pub(super) const REACHED: u64 = 1 << 4;
-/// A* on a 4-connected uniform grid keeps one `u32` per cell: g (an integer below 2^28, so for grids
-/// of fewer than 2^28 cells) in the top 28 bits, then [`REACHED4`], [`CLOSED4`] and the move (2 bits).
-pub(super) const GRID4_BITS: u32 = 28;
-pub(super) const REACHED4: u32 = 1 << 3;
-pub(super) const CLOSED4: u32 = 1 << 2;
+/// A* on a 4-connected uniform grid keeps one byte per cell: g modulo 16 in the top 4 bits, then
+/// [`REACHED4`], [`CLOSED4`] and the move (2 bits). g itself is never needed: a successor's f is the
+/// popped node's f plus 1 plus the change of the heuristic (±1), and g modulo 16 decides whether a cell
+/// was reached more cheaply, because an open cell's stored g and a new one differ by at most 4 (both
+/// were pushed with f between the minimum at the time and 2 more, and the cell is expanded once the
+/// minimum passes its f). A quarter of a 4-byte state's memory, which bounds these searches on mazes.
+pub(super) const REACHED4: u8 = 1 << 3;
+pub(super) const CLOSED4: u8 = 1 << 2;
 pub(super) const CLOSED: u64 = 1 << 3;
 pub(super) const FLAGS: u64 = 0b11111;
 
@@ -28,8 +31,8 @@ pub(super) struct Search {
     pub(super) nodes: Vec<[u64; 2]>,
     /// A*'s state instead of `nodes`: see [`REACHED`].
     pub(super) slots: Vec<u64>,
-    /// A* on a 4-connected uniform grid instead: see [`GRID4_BITS`].
-    pub(super) slots4: Vec<u32>,
+    /// A* on a 4-connected uniform grid instead: see [`REACHED4`].
+    pub(super) slots4: Vec<u8>,
     /// Canonical A* on an 8-connected uniform grid instead: see `canonical::A_SHIFT`.
     pub(super) slots8: Vec<u32>,
     pub(super) open: RadixHeap,
@@ -41,7 +44,7 @@ pub(super) struct Search {
 impl Search {
     pub(super) fn new(rows: usize, cols: usize, options: &PlanOptions, uniform: bool) -> Self {
         let len = rows * cols;
-        let grid4 = options.algorithm == Algorithm::AStar && uniform && !options.diagonal && len < 1 << GRID4_BITS;
+        let grid4 = options.algorithm == Algorithm::AStar && uniform && !options.diagonal;
         let canonical = options.algorithm == Algorithm::AStar && uniform && options.diagonal && !options.corner_cutting;
         Self {
             rows,
@@ -261,7 +264,7 @@ impl Search {
 
     /// A* on a 4-connected uniform-cost grid: g and f are integers and, with the Manhattan heuristic,
     /// every push has f equal to the current minimum or 2 more, so the open list is two stacks of
-    /// cell indices (a bucket queue) and a cell's state is one `u32`: see [`GRID4_BITS`]. Ties go
+    /// cell indices (a bucket queue) and a cell's state is one byte: see [`REACHED4`]. Ties go
     /// last-in first-out, as in the radix heap.
     pub(super) fn astar_grid4<M: CellModel>(
         &mut self,
@@ -272,18 +275,17 @@ impl Search {
     ) -> Result<bool, PlanError> {
         let (rows, cols) = (self.rows, self.cols);
         let (goal_row, goal_col) = (goal / cols, goal % cols);
+        let limit = options.max_expansions.unwrap_or(usize::MAX);
         let slots = &mut self.slots4;
-        slots[start] = REACHED4; // g = 0
+        slots[start] = REACHED4; // g ≡ 0
         let mut current: Vec<u32> = vec![start as u32];
         let mut later: Vec<u32> = Vec::new();
-        let mut f = ((start / cols).abs_diff(goal_row) + (start % cols).abs_diff(goal_col)) as u32;
         loop {
             let Some(index) = current.pop() else {
                 if later.is_empty() {
                     return Ok(false);
                 }
                 std::mem::swap(&mut current, &mut later);
-                f += 2;
                 continue;
             };
             let index = index as usize;
@@ -291,31 +293,37 @@ impl Search {
             if slot & CLOSED4 != 0 {
                 continue;
             }
-            if let Some(limit) = options.max_expansions {
-                if self.expansions >= limit {
-                    return Err(PlanError::ExpansionLimit { limit });
-                }
+            if self.expansions >= limit {
+                return Err(PlanError::ExpansionLimit { limit });
             }
             slots[index] = slot | CLOSED4;
             if index == goal {
                 return Ok(true);
             }
             self.expansions += 1;
-            let g = (slot >> 4) + 1;
+            let g = ((slot >> 4) + 1) & 15; // the successors' g, modulo 16
+                                            // (u32 division: grids have fewer than 2³² cells, and it is several times cheaper than u64's)
+            let (row, col) = (
+                (index as u32 / cols as u32) as usize,
+                (index as u32 % cols as u32) as usize,
+            );
+            let h = row.abs_diff(goal_row) + col.abs_diff(goal_col);
             for_each_neighbour(
                 model,
                 rows,
                 cols,
                 index,
-                index / cols,
-                index % cols,
+                row,
+                col,
                 options,
-                |next, row, col, _, direction| {
+                |next, next_row, next_col, _, direction| {
                     let old = slots[next];
-                    if old & CLOSED4 == 0 && (old == 0 || g < old >> 4) {
-                        slots[next] = g << 4 | REACHED4 | direction as u32;
-                        let h = (row.abs_diff(goal_row) + col.abs_diff(goal_col)) as u32;
-                        if g + h == f {
+                    // the stored g less the new one, modulo 16, in −8..8 (the true difference is within ±4)
+                    let better = ((old >> 4).wrapping_sub(g) & 15).wrapping_add(8) & 15;
+                    if old & CLOSED4 == 0 && (old == 0 || better > 8) {
+                        slots[next] = g << 4 | REACHED4 | direction as u8;
+                        // f rises by 1 plus the heuristic's change: 0 (nearer the goal) or 2
+                        if next_row.abs_diff(goal_row) + next_col.abs_diff(goal_col) < h {
                             current.push(next as u32);
                         } else {
                             later.push(next as u32);
