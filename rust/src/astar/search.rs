@@ -45,7 +45,13 @@ impl Search {
     pub(super) fn new(rows: usize, cols: usize, options: &PlanOptions, uniform: bool) -> Self {
         let len = rows * cols;
         let grid4 = options.algorithm == Algorithm::AStar && uniform && !options.diagonal;
-        let canonical = options.algorithm == Algorithm::AStar && uniform && options.diagonal && !options.corner_cutting;
+        // (f stays below 2²⁴ there, as the bucket queue's keys need: g is bounded by the move counts and h
+        // by the grid's size)
+        let canonical = options.algorithm == Algorithm::AStar
+            && uniform
+            && options.diagonal
+            && !options.corner_cutting
+            && rows + cols < 1 << 22;
         Self {
             rows,
             cols,
