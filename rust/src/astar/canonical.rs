@@ -120,9 +120,20 @@ impl Search {
             true,
         );
         open.push(BucketQueue::key(h), start as u32);
-        while let Some((_, index)) = open.pop() {
-            let index = index as usize;
-            let slot = slots[index];
+        // A successor whose key ties with the node being expanded would be the very next pop (ties go
+        // last-in first-out, and nothing in the queue is below it): the last such one is carried over to
+        // the next round instead, skipping its push, its pop and the read of its state. The order of
+        // expansions is that of the queue alone.
+        let mut carried: Option<(usize, u32, u64)> = None;
+        loop {
+            let (index, slot, key) = match carried.take() {
+                Some(next) => next,
+                None => {
+                    let Some((key, index)) = open.pop() else { break };
+                    let index = index as usize;
+                    (index, slots[index], key)
+                }
+            };
             if slot & CLOSED8 != 0 {
                 continue; // a stale entry: the cell was reached again more cheaply and expanded
             }
@@ -174,11 +185,20 @@ impl Search {
                 };
                 let g = cost_of(new);
                 if old == 0 || g < cost_of(old) {
-                    slots[next] = new | direction as u32;
+                    let state = new | direction as u32;
+                    slots[next] = state;
                     let (dr, dc) = MOVES[direction];
                     let (next_row, next_col) = ((row as isize + dr) as usize, (col as isize + dc) as usize);
                     let h = octile(next_row.abs_diff(goal_row), next_col.abs_diff(goal_col), true);
-                    open.push(BucketQueue::key(g + h), next as u32);
+                    let next_key = BucketQueue::key(g + h);
+                    if next_key <= key {
+                        // a tie (a key a rounding below counts as one, as the queue would raise it)
+                        if let Some((earlier, _, earlier_key)) = carried.replace((next, state, key)) {
+                            open.push(earlier_key, earlier as u32);
+                        }
+                    } else {
+                        open.push(next_key, next as u32);
+                    }
                 }
             }
         }
