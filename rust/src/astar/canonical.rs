@@ -97,6 +97,19 @@ const fn move_table() -> [[u8; 512]; 9] {
     table
 }
 
+/// Asks the cache for `slots[index]` (only a hint: nothing when `index` is outside, or off x86-64).
+#[inline(always)]
+fn prefetch(slots: &[u32], index: usize) {
+    #[cfg(target_arch = "x86_64")]
+    if let Some(slot) = slots.get(index) {
+        use std::arch::x86_64::{_mm_prefetch, _MM_HINT_T0};
+        // SAFETY: a prefetch never faults and does not change memory; the address is inside `slots`.
+        unsafe { _mm_prefetch::<_MM_HINT_T0>((slot as *const u32).cast()) };
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    let _ = (slots, index);
+}
+
 impl Search {
     /// The search; `Ok(None)` when a path needs more moves than the 4-byte state holds.
     pub(super) fn astar_canonical<M: CellModel>(
@@ -192,7 +205,9 @@ impl Search {
                     let h = octile(next_row.abs_diff(goal_row), next_col.abs_diff(goal_col), true);
                     let next_key = BucketQueue::key(g + h);
                     if next_key <= key {
-                        // a tie (a key a rounding below counts as one, as the queue would raise it)
+                        // a tie (a key a rounding below counts as one, as the queue would raise it); the state
+                        // of the cell beyond it, which its expansion reads next, is asked for now
+                        prefetch(slots, next.wrapping_add_signed(delta[direction]));
                         if let Some((earlier, _, earlier_key)) = carried.replace((next, state, key)) {
                             open.push(earlier_key, earlier as u32);
                         }
