@@ -14,6 +14,8 @@ Cost models (what "same work" means):
   (same graph, same optimum). pyastar2d's diagonal mode differs: a diagonal step costs the same as a
   straight one, corners may be cut, L∞ heuristic: not equal work, shown for reference only.
 pyastar2d does not report expansions; where the work is equal its expansions/s uses afdsc's A* count.
+afdsc's A*, its JPS and pyastar2d take turns within each repeat (the median of each is reported), so a change
+in the machine's load falls on all three alike.
 networkx gets a graph built once outside the timing (building it is far slower than searching); it
 is skipped where the graph would not fit in memory (tens of millions of Python objects).
 """
@@ -177,46 +179,64 @@ def path_cost(graph, path):
     return sum(graph[u][v]["weight"] for u, v in zip(path[:-1], path[1:]))
 
 
+def interleaved(functions, repeats):
+    """Median wall time of each function over ``repeats`` rounds, the functions taking turns within a round, so
+    that a change in the machine's load falls on all of them alike; and each one's last result."""
+    times = {name: [] for name in functions}
+    results = {}
+    for _ in range(repeats):
+        for name, function in functions.items():
+            gc.collect()
+            begin = time.perf_counter()
+            results[name] = function()
+            times[name].append(time.perf_counter() - begin)
+    return {name: statistics.median(values) for name, values in times.items()}, results
+
+
 def run_case(name, grid, pairs, diagonal, repeats, with_networkx, rows):
     connectivity = "8" if diagonal else "4"
 
     def all_pairs(function):
         return lambda: [function(s, g) for s, g in pairs]
 
-    t_astar, results = median_time(
-        all_pairs(lambda s, g: afdsc.plan(grid, s, g, diagonal=diagonal, cost_multiplier=COST_MULTIPLIER)), repeats
-    )
-    expansions = sum(r.expansions for r in results)
-    cost = sum(r.cost for r in results)
-    row = {
-        "case": name,
-        "conn": connectivity,
-        "library": "afdsc A*",
-        "time": t_astar,
-        "expansions": expansions,
-        "cost": cost,
-        "equal": True,
+    functions = {
+        "afdsc A*": all_pairs(lambda s, g: afdsc.plan(grid, s, g, diagonal=diagonal, cost_multiplier=COST_MULTIPLIER))
     }
-    rows.append(row)
     if diagonal and grid.dtype == np.bool_:
-        t_jps, jps = median_time(all_pairs(lambda s, g: afdsc.plan(grid, s, g, algorithm="jps")), repeats)
+        functions["afdsc JPS"] = all_pairs(lambda s, g: afdsc.plan(grid, s, g, algorithm="jps"))
+    if pyastar2d is not None:
+        weights = pyastar_weights(grid)
+        functions["pyastar2d"] = all_pairs(lambda s, g: pyastar2d.astar_path(weights, s, g, allow_diagonal=diagonal))
+    times, results = interleaved(functions, repeats)
+    expansions = sum(r.expansions for r in results["afdsc A*"])
+    cost = sum(r.cost for r in results["afdsc A*"])
+    rows.append(
+        {
+            "case": name,
+            "conn": connectivity,
+            "library": "afdsc A*",
+            "time": times["afdsc A*"],
+            "expansions": expansions,
+            "cost": cost,
+            "equal": True,
+        }
+    )
+    if "afdsc JPS" in results:
+        jps = results["afdsc JPS"]
         assert abs(sum(r.cost for r in jps) - cost) < 1e-6 * cost, "JPS and A* disagree"
         rows.append(
             {
                 "case": name,
                 "conn": connectivity,
                 "library": "afdsc JPS",
-                "time": t_jps,
+                "time": times["afdsc JPS"],
                 "expansions": sum(r.expansions for r in jps),
                 "cost": cost,
                 "equal": True,
             }
         )
-    if pyastar2d is not None:
-        weights = pyastar_weights(grid)
-        t_py, paths = median_time(
-            all_pairs(lambda s, g: pyastar2d.astar_path(weights, s, g, allow_diagonal=diagonal)), repeats
-        )
+    if "pyastar2d" in results:
+        paths = results["pyastar2d"]
         if diagonal:
             py_cost = float("nan")  # its own cost model; not comparable
         else:
@@ -227,7 +247,7 @@ def run_case(name, grid, pairs, diagonal, repeats, with_networkx, rows):
                 "case": name,
                 "conn": connectivity,
                 "library": "pyastar2d",
-                "time": t_py,
+                "time": times["pyastar2d"],
                 "expansions": expansions if not diagonal else None,
                 "cost": py_cost,
                 "equal": not diagonal,
@@ -294,7 +314,7 @@ def main():
     parser.add_argument("--no-networkx", action="store_true")
     parser.add_argument("--json", type=Path)
     args = parser.parse_args()
-    repeats = 1 if args.quick else 5
+    repeats = 1 if args.quick else 9
     print(
         f"afdsc {afdsc.__version__}, pyastar2d {_version('pyastar2d') if pyastar2d else 'not installed'}, networkx {nx.__version__ if nx else 'not installed'}"
     )

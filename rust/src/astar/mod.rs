@@ -362,7 +362,9 @@ fn reachable_from<M: CellModel>(model: &M, rows: usize, cols: usize, start: usiz
 /// Octile distance (Manhattan when `diagonal` is false) between cells `dr` rows and `dc` columns apart.
 #[inline(always)]
 pub fn octile(dr: usize, dc: usize, diagonal: bool) -> f64 {
-    let (dr, dc) = (dr as f64, dc as f64);
+    // through u32 (exact: grids have fewer than 2³² cells): one instruction on x86-64, where a 64-bit
+    // unsigned conversion takes several, on the chain of dependent float operations of every push
+    let (dr, dc) = (dr as u32 as f64, dc as u32 as f64);
     if diagonal {
         dr + dc + (SQRT_2 - 2.0) * dr.min(dc)
     } else {
