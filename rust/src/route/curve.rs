@@ -41,13 +41,15 @@ impl Piece {
         self.kappa0 + self.sigma * s
     }
 
-    /// ∫ (cos θ, sin θ) ds over [s0, s1] (three-point Gauss–Legendre on sub-steps of ≤ 2 cm).
+    /// ∫ (cos θ, sin θ) ds over [s0, s1] (three-point Gauss–Legendre on short sub-steps).
     pub fn displacement(&self, s0: f64, s1: f64) -> [f64; 2] {
         if self.sigma == 0.0 && self.kappa0 == 0.0 {
             let (sin, cos) = self.theta0.sin_cos();
             return [(s1 - s0) * cos, (s1 - s0) * sin];
         }
-        let steps = ((s1 - s0) / 0.02).ceil().max(1.0) as usize;
+        // sub-steps of ≤ 2 cm and ≤ 0.05 rad of heading (exact to ~10⁻¹⁴ m even in the tightest corners)
+        let turning = self.kappa_at(s0).abs().max(self.kappa_at(s1).abs()) * (s1 - s0);
+        let steps = ((s1 - s0) / 0.02).max(turning / 0.05).ceil().max(1.0) as usize;
         let h = (s1 - s0) / steps as f64;
         let mut out = [0.0, 0.0];
         for k in 0..steps {
@@ -75,9 +77,8 @@ impl Piece {
     }
 }
 
-/// `∫₀¹ cos(φt²) dt + tan φ · ∫₀¹ sin(φt²) dt`: a symmetric clothoid pair turning 2φ whose halves are
-/// each `h` long has its corner `h` times this from either end.
-pub(super) fn tangent_factor(phi: f64) -> f64 {
+/// `(∫₀¹ cos(φt²) dt, ∫₀¹ sin(φt²) dt)`, φ ≥ 0 (composite Gauss–Legendre, exact to ~10⁻¹⁵).
+pub(super) fn fresnel(phi: f64) -> [f64; 2] {
     let steps = 16;
     let (mut c, mut s) = (0.0, 0.0);
     for k in 0..steps {
@@ -89,28 +90,62 @@ pub(super) fn tangent_factor(phi: f64) -> f64 {
             s += weight * sin / steps as f64;
         }
     }
-    c + phi.tan() * s
+    [c, s]
 }
 
 /// The largest turn (rad) a corner may have: beyond it the pair's corner runs off to infinity.
 pub(super) const MAX_TURN: f64 = PI - 0.02;
 
-/// The symmetric clothoid pair rounding the corner at `vertex` from heading `theta` by `turn`, starting
-/// and ending `tangent` from the corner.
-pub(super) fn corner_pair(vertex: [f64; 2], theta: f64, turn: f64, tangent: f64) -> [Piece; 2] {
-    let half = tangent / tangent_factor(0.5 * turn.abs());
+/// What a clothoid pair turning `turn` looks like at unit size: computed once per corner.
+#[derive(Debug, Clone, Copy)]
+pub(super) struct PairShape {
+    pub turn: f64,
+    /// [`fresnel`] of half the turn.
+    pub fresnel: [f64; 2],
+    /// A pair whose halves are each `h` long has its corner `h` times this from either end
+    /// (`C(φ) + tan φ · S(φ)` for φ half the turn).
+    pub factor: f64,
+}
+
+impl PairShape {
+    pub fn new(turn: f64) -> Self {
+        let phi = 0.5 * turn.abs();
+        let fresnel = fresnel(phi);
+        Self {
+            turn,
+            fresnel,
+            factor: fresnel[0] + phi.tan() * fresnel[1],
+        }
+    }
+
+    /// The tangent length of the pair whose peak curvature is `kappa`.
+    pub fn tangent_for_peak(&self, kappa: f64) -> f64 {
+        self.turn.abs() / kappa * self.factor
+    }
+}
+
+/// The symmetric clothoid pair rounding the corner at `vertex` from heading `theta` by `shape.turn`,
+/// starting and ending `tangent` from the corner; the join of its halves in closed form.
+pub(super) fn corner_pair(vertex: [f64; 2], theta: f64, shape: &PairShape, tangent: f64) -> [Piece; 2] {
+    let turn = shape.turn;
+    let half = tangent / shape.factor;
     let peak = turn / half;
     let sigma = peak / half;
     let (sin, cos) = theta.sin_cos();
+    let p0 = [vertex[0] - tangent * cos, vertex[1] - tangent * sin];
+    // the first half's end: half · R(θ) · (C(φ), ±S(φ))
+    let [c, s] = shape.fresnel;
+    let s = s.copysign(turn);
+    let middle = [p0[0] + half * (cos * c - sin * s), p0[1] + half * (sin * c + cos * s)];
     let first = Piece {
-        p0: [vertex[0] - tangent * cos, vertex[1] - tangent * sin],
+        p0,
         theta0: theta,
         kappa0: 0.0,
         sigma,
         length: half,
     };
     let second = Piece {
-        p0: first.end(),
+        p0: middle,
         theta0: theta + 0.5 * turn,
         kappa0: peak,
         sigma: -sigma,
@@ -119,22 +154,24 @@ pub(super) fn corner_pair(vertex: [f64; 2], theta: f64, turn: f64, tangent: f64)
     [first, second]
 }
 
-/// The tangent length of a pair turning `turn` whose peak curvature is `kappa`.
-pub(super) fn tangent_for_peak(turn: f64, kappa: f64) -> f64 {
-    let half = turn.abs() / kappa;
-    half * tangent_factor(0.5 * turn.abs())
-}
-
 /// Whether every point of `piece`, a quarter cell apart, lies on a cell of level ≤ `ceiling`.
 pub(super) fn piece_clear(grid: &CostGrid<'_>, piece: &Piece, ceiling: u8) -> bool {
     let step = 0.25 * grid.resolution;
     let steps = (piece.length / step).ceil().max(1.0) as usize;
     let h = piece.length / steps as f64;
+    let line = piece.sigma == 0.0 && piece.kappa0 == 0.0;
+    let (sin, cos) = piece.theta0.sin_cos();
     let mut p = piece.p0;
     for k in 0..=steps {
         if k > 0 {
-            let d = piece.displacement((k - 1) as f64 * h, k as f64 * h);
-            p = [p[0] + d[0], p[1] + d[1]];
+            // a point a quarter cell on: along a line exactly; along a clothoid by the midpoint rule (its
+            // error, h³·κ'/24 ≈ 10⁻⁷ m here, is nothing next to the cell it is checked against)
+            let (sin, cos) = if line {
+                (sin, cos)
+            } else {
+                piece.theta_at((k as f64 - 0.5) * h).sin_cos()
+            };
+            p = [p[0] + h * cos, p[1] + h * sin];
         }
         match grid.level_at(p) {
             Some(level) if level <= ceiling => {}
@@ -171,6 +208,7 @@ struct Corner {
     last: usize,
     vertex: [f64; 2],
     turn: f64,
+    shape: PairShape,
     /// The pair must start at least this far before the vertex and end this far after it (a run's
     /// pair starts and ends on the polyline's own edges, never on their extensions).
     min_tangent: f64,
@@ -199,6 +237,7 @@ pub(super) fn round_corners(
     line: &Polyline,
     rounding: &Rounding,
     start: Option<Piece>,
+    memo: &mut Clearances,
 ) -> Result<Vec<Piece>, String> {
     let points = &line.points;
     let n = points.len();
@@ -277,7 +316,7 @@ pub(super) fn round_corners(
         if split.is_none() {
             for (c, corner) in corners.iter().enumerate() {
                 let theta = heading[corner.first - 1];
-                match clear_tangent(grid, corner, theta, tangents[c]) {
+                match memo.clear_tangent(grid, corner, theta, tangents[c]) {
                     Some(t) => chosen.push(t),
                     None if corner.last > corner.first => {
                         split = Some(c);
@@ -308,13 +347,21 @@ pub(super) fn round_corners(
     }
     for (corner, &t) in corners.iter().zip(&tangents) {
         let to_vertex = (corner.vertex[0] - cursor[0]).hypot(corner.vertex[1] - cursor[1]);
-        let mut pair = corner_pair(corner.vertex, theta, corner.turn, t);
+        let mut pair = corner_pair(corner.vertex, theta, &corner.shape, t);
         let start_of_pair = push_run(&mut pieces, cursor, theta, to_vertex - t);
-        pair[0].p0 = start_of_pair;
-        pair[1].p0 = pair[0].end();
+        // where the run really ended (a rounding off the nominal start): the pair follows it
+        let shift = [start_of_pair[0] - pair[0].p0[0], start_of_pair[1] - pair[0].p0[1]];
+        for piece in &mut pair {
+            piece.p0 = [piece.p0[0] + shift[0], piece.p0[1] + shift[1]];
+        }
         pieces.extend_from_slice(&pair);
-        cursor = pair[1].end();
+        // the pair ends `t` past the corner along the new heading (its symmetry)
         theta += corner.turn;
+        let (sin, cos) = theta.sin_cos();
+        cursor = [
+            corner.vertex[0] + t * cos + shift[0],
+            corner.vertex[1] + t * sin + shift[1],
+        ];
     }
     let end = points[n - 1];
     push_run(
@@ -350,6 +397,7 @@ fn corner(line: &Polyline, heading: &[f64], turn: &[f64], first: usize, last: us
         last,
         vertex,
         turn: total,
+        shape: PairShape::new(total),
         min_tangent,
         ceiling,
     }
@@ -360,7 +408,7 @@ fn corner(line: &Polyline, heading: &[f64], turn: &[f64], first: usize, last: us
 fn fit_tangents(points: &[[f64; 2]], corners: &[Corner], rounding: &Rounding) -> Vec<f64> {
     let want: Vec<f64> = corners
         .iter()
-        .map(|c| tangent_for_peak(c.turn, rounding.kappa).max(c.min_tangent))
+        .map(|c| c.shape.tangent_for_peak(rounding.kappa).max(c.min_tangent))
         .collect();
     let mut fitted = want.clone();
     let n = points.len();
@@ -387,11 +435,33 @@ fn fit_tangents(points: &[[f64; 2]], corners: &[Corner], rounding: &Rounding) ->
     fitted
 }
 
+/// The tangents found clear for corners seen before: a moving start tries several ways onto the same
+/// polyline, whose later corners come out the same each time.
+#[derive(Debug, Default)]
+pub(super) struct Clearances(std::collections::HashMap<[u64; 6], Option<f64>>);
+
+impl Clearances {
+    fn clear_tangent(&mut self, grid: &CostGrid<'_>, corner: &Corner, theta: f64, fitted: f64) -> Option<f64> {
+        let id = [
+            corner.vertex[0].to_bits(),
+            corner.vertex[1].to_bits(),
+            corner.turn.to_bits(),
+            theta.to_bits(),
+            fitted.to_bits(),
+            corner.min_tangent.to_bits() ^ (corner.ceiling as u64) << 56 ^ ((corner.last > corner.first) as u64) << 63,
+        ];
+        *self
+            .0
+            .entry(id)
+            .or_insert_with(|| clear_tangent(grid, corner, theta, fitted))
+    }
+}
+
 /// The longest tangent from `fitted` down to the corner's minimum whose pair crosses no cell above its
 /// ceiling (a single corner may shrink towards 0; a run may not go below its minimum).
 fn clear_tangent(grid: &CostGrid<'_>, corner: &Corner, theta: f64, fitted: f64) -> Option<f64> {
     let clear = |t: f64| {
-        let pair = corner_pair(corner.vertex, theta, corner.turn, t);
+        let pair = corner_pair(corner.vertex, theta, &corner.shape, t);
         piece_clear(grid, &pair[0], corner.ceiling) && piece_clear(grid, &pair[1], corner.ceiling)
     };
     if corner.last > corner.first {
@@ -443,6 +513,9 @@ pub(super) struct Samples {
     pub y: Vec<f64>,
     pub theta: Vec<f64>,
     pub kappa: Vec<f64>,
+    /// The unit tangent (cos θ, sin θ).
+    pub cos: Vec<f64>,
+    pub sin: Vec<f64>,
     /// dκ/ds on interval i (from sample i to i + 1).
     pub sigma: Vec<f64>,
 }
@@ -451,29 +524,43 @@ impl Samples {
     pub fn len(&self) -> usize {
         self.s.len()
     }
+
+    fn push(&mut self, s: f64, p: [f64; 2], theta: f64, kappa: f64, cos: f64, sin: f64) {
+        self.s.push(s);
+        self.x.push(p[0]);
+        self.y.push(p[1]);
+        self.theta.push(theta);
+        self.kappa.push(kappa);
+        self.cos.push(cos);
+        self.sin.push(sin);
+    }
 }
 
 pub(super) fn sample(pieces: &[Piece], start: [f64; 2], theta: f64, spacing: f64) -> Samples {
     let mut out = Samples::default();
     let mut p = start;
-    out.s.push(0.0);
-    out.x.push(p[0]);
-    out.y.push(p[1]);
-    out.theta.push(pieces.first().map_or(theta, |piece| piece.theta0));
-    out.kappa.push(pieces.first().map_or(0.0, |piece| piece.kappa0));
+    let first = pieces.iter().find(|piece| piece.length > 1e-12);
+    let theta0 = first.map_or(theta, |piece| piece.theta0);
+    let (sin0, cos0) = theta0.sin_cos();
+    out.push(0.0, p, theta0, first.map_or(0.0, |piece| piece.kappa0), cos0, sin0);
     let mut s_total = 0.0;
     for piece in pieces.iter().filter(|piece| piece.length > 1e-12) {
         let steps = (piece.length / spacing).ceil().max(1.0) as usize;
         let h = piece.length / steps as f64;
+        let line = piece.sigma == 0.0 && piece.kappa0 == 0.0;
+        let (sin, cos) = piece.theta0.sin_cos();
         for k in 1..=steps {
-            let d = piece.displacement((k - 1) as f64 * h, k as f64 * h);
-            p = [p[0] + d[0], p[1] + d[1]];
             let s = k as f64 * h;
-            out.s.push(s_total + s);
-            out.x.push(p[0]);
-            out.y.push(p[1]);
-            out.theta.push(piece.theta_at(s));
-            out.kappa.push(piece.kappa_at(s));
+            let theta = piece.theta_at(s);
+            let (sin_k, cos_k) = if line {
+                p = [p[0] + h * cos, p[1] + h * sin];
+                (sin, cos)
+            } else {
+                let d = piece.displacement((k - 1) as f64 * h, s);
+                p = [p[0] + d[0], p[1] + d[1]];
+                theta.sin_cos()
+            };
+            out.push(s_total + s, p, theta, piece.kappa_at(s), cos_k, sin_k);
             out.sigma.push(piece.sigma);
         }
         s_total += piece.length;

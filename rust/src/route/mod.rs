@@ -26,7 +26,7 @@ mod timelaw;
 use crate::astar::{self, Grid, PlanOptions, MAX_FREE};
 use crate::costmap::MapFrame;
 use crate::error::{require_finite, require_positive, ParameterError, PlanError};
-use curve::{round_corners, sample, Piece, Rounding, Samples};
+use curve::{round_corners, sample, Clearances, Piece, Rounding, Samples};
 use sight::{shortcut, Allowance, CostGrid, Polyline};
 use timelaw::{sample_in_time, speed_profile, Profile, Turn};
 
@@ -260,7 +260,8 @@ pub fn plan_route(
             slack,
         )?,
         None => {
-            let pieces = round_corners(&costs_view, &line, &rounding, None).map_err(PlanError::Infeasible)?;
+            let pieces = round_corners(&costs_view, &line, &rounding, None, &mut Clearances::default())
+                .map_err(PlanError::Infeasible)?;
             let samples = sample(&pieces, from, heading.unwrap_or(0.0), options.spacing);
             check_clear(&costs_view, &samples)?;
             let profile = speed_profile(&samples, limits, 0.0).map_err(PlanError::Infeasible)?;
@@ -398,6 +399,7 @@ fn depart_moving(
     let lead_clear = curve::piece_clear(grid, &lead, MAX_FREE);
     let (sin, cos) = theta.sin_cos();
     let mut candidates: Vec<(f64, Polyline, Vec<Piece>)> = Vec::new();
+    let mut memo = Clearances::default();
     let mut why = String::from("no straight run along the heading is clear");
     if !lead_clear {
         why = "the start's curvature cannot be straightened out on free cells".into();
@@ -430,7 +432,7 @@ fn depart_moving(
         candidate.points.extend_from_slice(&line.points[j..]);
         candidate.edges.extend_from_slice(&line.edges[j..]);
         candidate.index.extend_from_slice(&line.index[j..]);
-        let pieces = match round_corners(grid, &candidate, rounding, Some(lead)) {
+        let pieces = match round_corners(grid, &candidate, rounding, Some(lead), &mut memo) {
             Ok(pieces) => pieces,
             Err(reason) => {
                 why = reason;

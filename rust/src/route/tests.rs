@@ -315,3 +315,26 @@ fn a_segment_visits_every_cell_it_crosses_and_both_sides_of_an_exact_corner() {
     beside.sort_unstable();
     assert_eq!(beside, vec![1, 30, 32, 61]); // (0, 1), (1, 0), then (1, 2), (2, 1)
 }
+
+#[test]
+fn a_clothoid_pair_in_closed_form_meets_its_integral_and_its_corner() {
+    use super::curve::{corner_pair, PairShape};
+    for &(turn, tangent, theta) in &[(0.3, 0.4, 0.2), (-1.2, 0.9, 2.0), (2.9, 0.25, -1.0), (-0.01, 1.5, 3.0)] {
+        let shape = PairShape::new(turn);
+        let [first, second] = corner_pair([1.0, 2.0], theta, &shape, tangent);
+        let integrated = first.end();
+        let gap = (integrated[0] - second.p0[0]).hypot(integrated[1] - second.p0[1]);
+        assert!(gap < 1e-11, "{turn}: {gap}");
+        let end = second.end();
+        let corner_exit = [
+            1.0 + tangent * (theta + turn).cos(),
+            2.0 + tangent * (theta + turn).sin(),
+        ];
+        assert!(
+            (end[0] - corner_exit[0]).hypot(end[1] - corner_exit[1]) < 1e-11,
+            "{turn}"
+        );
+        assert!((second.end_theta() - (theta + turn)).abs() < 1e-12);
+        assert!(second.kappa_at(second.length).abs() < 1e-12 && first.kappa0 == 0.0);
+    }
+}

@@ -152,7 +152,7 @@ pub(super) fn sample_in_time(
     let turn_time = turn.map_or(0.0, Turn::duration);
     let total = turn_time + profile.duration();
     let count = ((total / dt) - 1e-9).ceil().max(0.0) as usize + 1;
-    let (cos, sin): (Vec<f64>, Vec<f64>) = samples.theta.iter().map(|th| (th.cos(), th.sin())).unzip();
+    let (cos, sin) = (&samples.cos, &samples.sin);
     out.reserve(count);
     let mut motion_start = None;
     let mut i = 0usize;
