@@ -281,3 +281,61 @@ def test_static_layer_and_costmap_from_occupancy():
 def test_inflation_config_validates(kwargs, match):
     with pytest.raises(ValueError, match=match):
         InflationConfig(**kwargs)
+
+
+def _nav2_cost(distance, config):
+    """Nav2's inflation cost of a distance in metres (written here, independently of the core)."""
+    decay = np.floor(252 * np.exp(-config.cost_scaling_factor * (distance - config.inscribed_radius)))
+    cost = np.where(distance <= config.inscribed_radius, 253, decay)
+    cost = np.where(distance > config.inflation_radius, 0, cost)
+    return np.where(distance == 0, 254, cost).astype(np.int64)
+
+
+def test_layered_costmap_folds_scans_as_scipy_would_inflate_the_whole_map():
+    from scipy.ndimage import distance_transform_edt
+
+    from afdsc import _core
+
+    rng = np.random.default_rng(11)
+    data = np.zeros((70, 90), np.int8)
+    data[[0, -1], :] = data[:, [0, -1]] = 100
+    data[30:34, 20:60] = 100
+    data[50:60, 70] = -1
+    resolution, margin = 0.05, 0.2
+    config = InflationConfig(0.3, 0.6, 3.0)
+    static = costs_from_occupancy(data)
+    layers = _core.LayeredCostmap(
+        static,
+        resolution,
+        (0.0, 0.0, 0.0),
+        inscribed_radius=config.inscribed_radius,
+        inflation_radius=config.inflation_radius,
+        cost_scaling_factor=config.cost_scaling_factor,
+        known_margin=0.1,
+        unseen_margin=margin,
+    )
+    known = distance_transform_edt(static != 254, sampling=resolution)
+    marked = np.zeros(data.shape, bool)
+    for _ in range(5):
+        cells = np.column_stack([rng.integers(0, 70, 25), rng.integers(0, 90, 25)]).astype(np.int64)
+        layers.fold_cells(cells)
+        for r, c in cells:
+            marked[r, c] |= known[r, c] > 0.1  # echoes on (or next to) a mapped wall are the wall
+        assert np.array_equal(layers.marked(), marked)
+        # seen: the map with the marks, inflated
+        lethal = (static == 254) | marked
+        distance = distance_transform_edt(~lethal, sampling=resolution)
+        own = np.where(marked, 254, static).astype(np.int64)
+        inflated = _nav2_cost(distance, config)
+        expected = np.where(own == 255, np.where(inflated >= 253, inflated, 255), np.maximum(own, inflated))
+        assert np.abs(layers.seen().astype(np.int64) - expected).max() <= 1  # floor() of exp may differ by an ulp
+        assert np.mean(layers.seen() == expected) > 0.999
+        # planning: each mark grown by the margin (lethal within it), inflated from the margin's edge
+        to_marks = distance_transform_edt(~marked, sampling=resolution) if marked.any() else np.full(data.shape, np.inf)
+        grown = np.where(to_marks <= margin, 254, _nav2_cost(np.maximum(to_marks - margin, 1e-12), config))
+        statics = _nav2_cost(distance_transform_edt(static != 254, sampling=resolution), config)
+        own = np.where(grown == 254, 254, static).astype(np.int64)
+        inflated = np.maximum(statics, grown)
+        expected = np.where(own == 255, np.where(inflated >= 253, inflated, 255), np.maximum(own, inflated))
+        assert np.abs(layers.planning().astype(np.int64) - expected).max() <= 1
+        assert np.mean(layers.planning() == expected) > 0.999
