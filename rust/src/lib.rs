@@ -8,6 +8,7 @@ pub mod bounds;
 #[cfg(test)]
 mod closed_loop_tests;
 pub mod controller;
+pub mod costmap;
 pub mod error;
 pub mod estimator;
 pub mod fastmath;
@@ -16,6 +17,7 @@ mod finite_tests;
 pub mod fuzzy;
 pub mod model;
 pub mod plant;
+pub mod route;
 pub mod simulation;
 
 #[cfg(feature = "python")]

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import List, Optional, Sequence
 
 import numpy as np
@@ -44,6 +44,14 @@ class RunRecord:
     scheduling: Optional[str] = None
     #: why the run ended before its goal (Ctrl-C, a device gone quiet), None when it ran to the end
     stopped: Optional[str] = None
+    #: per replan, how it joined the reference: "splice" (on the move) or "stop" (brake, turn in place)
+    replan_kinds: List[str] = field(default_factory=list)
+    #: plans that arrived after their splice tick and were planned again from a later one
+    late_replans: int = 0
+    #: time to fold each scan into the costmap, ms
+    scan_fold_ms: List[float] = field(default_factory=list)
+    #: when the reference first ran 5 cm from the route the first replan replaced
+    leaves_route_t: Optional[float] = None
 
     def errors(self) -> np.ndarray:
         e = self.true_pose - self.ref_pose
@@ -78,11 +86,23 @@ class RunRecord:
             "replans": len(self.replan_ms),
             "replan_ms_each": [round(v, 3) for v in self.replan_ms],
             "costmap_update_ms_max": max(self.costmap_update_ms) if self.costmap_update_ms else None,
+            # medians: the replanning chain, a scan that showed something new folded into both costmaps, and
+            # every scan folded in
+            "replan_ms_median": _median(self.replan_ms),
+            "costmap_update_ms": _median(self.costmap_update_ms),
+            "scan_fold_ms_median": _median(self.scan_fold_ms),
+            "replan_kinds": list(self.replan_kinds),
+            "late_replans": self.late_replans,
             "avoidance_time_s": avoidance,
             # first sight → on the FIRST replanned route; differs from avoidance_time_s when a later scan
             # showed more of the obstacle and the route had to be replanned again
             "first_reaction_s": reaction,
             "first_sight_s": self.first_sight_t,
+            # first sight → the reference first runs 5 cm from the route the first replan replaced (where the
+            # avoidance becomes visible: the new route follows the old one until it must part from it)
+            "leaves_old_route_s": None
+            if self.first_sight_t is None or self.leaves_route_t is None
+            else self.leaves_route_t - self.first_sight_t,
             "back_on_route_s": self.back_on_route_t,
             "blocked_at_s": self.blocked_t,
             "reached_goal": bool(self.reached_goal),
@@ -116,6 +136,10 @@ class RunRecord:
         return out
 
 
+def _median(values: Sequence[float]) -> Optional[float]:
+    return float(np.median(values)) if len(values) else None
+
+
 def footprint_clearance(
     centres: np.ndarray, occupied: np.ndarray, resolution: float, origin: Sequence[float], radius: float
 ) -> np.ndarray:
@@ -140,3 +164,19 @@ def footprint_clearance(
         dy = np.maximum(np.maximum(cell_r - gr, gr - (cell_r + 1)), 0.0)
         out[i] = float(np.hypot(dx, dy).min()) * resolution - radius
     return out
+
+
+def leaves_route_time(
+    x: np.ndarray, y: np.ndarray, splice: int, old_x: np.ndarray, old_y: np.ndarray, ts: float, distance: float = 0.05
+) -> Optional[float]:
+    """When the reference (x, y per tick) first runs ``distance`` from the route it replaced at tick ``splice``
+    (``old_x``, ``old_y``: that route's points from there on): the moment the avoidance shows."""
+    ticks = np.arange(splice, len(x), 10)
+    old = np.column_stack([old_x, old_y])
+    for chunk in np.array_split(ticks, max(1, len(ticks) // 256)):
+        new = np.column_stack([x[chunk], y[chunk]])
+        gap = np.sqrt(((new[:, None, :] - old[None, :, :]) ** 2).sum(-1)).min(axis=1)
+        off = np.nonzero(gap > distance)[0]
+        if len(off):
+            return float(chunk[off[0]]) * ts
+    return None

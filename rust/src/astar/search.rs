@@ -12,11 +12,14 @@ use super::{octile, Algorithm, Path, PlanError, PlanOptions};
 /// paths whose costs agree to ~14 digits; the cost reported is summed again along the path, exactly as
 /// an untruncated search would have accumulated it.
 pub(super) const REACHED: u64 = 1 << 4;
-/// A* on a 4-connected uniform grid keeps one `u32` per cell: g (an integer below 2^28, so for grids
-/// of fewer than 2^28 cells) in the top 28 bits, then [`REACHED4`], [`CLOSED4`] and the move (2 bits).
-pub(super) const GRID4_BITS: u32 = 28;
-pub(super) const REACHED4: u32 = 1 << 3;
-pub(super) const CLOSED4: u32 = 1 << 2;
+/// A* on a 4-connected uniform grid keeps one byte per cell: g modulo 16 in the top 4 bits, then
+/// [`REACHED4`], [`CLOSED4`] and the move (2 bits). g itself is never needed: a successor's f is the
+/// popped node's f plus 1 plus the change of the heuristic (±1), and g modulo 16 decides whether a cell
+/// was reached more cheaply, because an open cell's stored g and a new one differ by at most 4 (both
+/// were pushed with f between the minimum at the time and 2 more, and the cell is expanded once the
+/// minimum passes its f). A quarter of a 4-byte state's memory, which bounds these searches on mazes.
+pub(super) const REACHED4: u8 = 1 << 3;
+pub(super) const CLOSED4: u8 = 1 << 2;
 pub(super) const CLOSED: u64 = 1 << 3;
 pub(super) const FLAGS: u64 = 0b11111;
 
@@ -28,8 +31,10 @@ pub(super) struct Search {
     pub(super) nodes: Vec<[u64; 2]>,
     /// A*'s state instead of `nodes`: see [`REACHED`].
     pub(super) slots: Vec<u64>,
-    /// A* on a 4-connected uniform grid instead: see [`GRID4_BITS`].
-    pub(super) slots4: Vec<u32>,
+    /// A* on a 4-connected uniform grid instead: see [`REACHED4`].
+    pub(super) slots4: Vec<u8>,
+    /// Canonical A* on an 8-connected uniform grid instead: see `canonical::A_SHIFT`.
+    pub(super) slots8: Vec<u32>,
     pub(super) open: RadixHeap,
     pub(super) expansions: usize,
     pub(super) goal: (usize, f64),
@@ -39,7 +44,14 @@ pub(super) struct Search {
 impl Search {
     pub(super) fn new(rows: usize, cols: usize, options: &PlanOptions, uniform: bool) -> Self {
         let len = rows * cols;
-        let grid4 = options.algorithm == Algorithm::AStar && uniform && !options.diagonal && len < 1 << GRID4_BITS;
+        let grid4 = options.algorithm == Algorithm::AStar && uniform && !options.diagonal;
+        // (f stays below 2²⁴ there, as the bucket queue's keys need: g is bounded by the move counts and h
+        // by the grid's size)
+        let canonical = options.algorithm == Algorithm::AStar
+            && uniform
+            && options.diagonal
+            && !options.corner_cutting
+            && rows + cols < 1 << 22;
         Self {
             rows,
             cols,
@@ -48,12 +60,13 @@ impl Search {
             } else {
                 Vec::new()
             },
-            slots: if options.algorithm == Algorithm::AStar && !grid4 {
+            slots: if options.algorithm == Algorithm::AStar && !grid4 && !canonical {
                 vec![0; len]
             } else {
                 Vec::new()
             },
             slots4: if grid4 { vec![0; len] } else { Vec::new() },
+            slots8: if canonical { vec![0; len] } else { Vec::new() },
             open: RadixHeap::new(),
             expansions: 0,
             goal: (0, 0.0),
@@ -76,6 +89,16 @@ impl Search {
     ) -> Result<Vec<usize>, PlanError> {
         let found = match options.algorithm {
             Algorithm::AStar if !self.slots4.is_empty() => self.astar_grid4(model, start, goal, options),
+            Algorithm::AStar if !self.slots8.is_empty() => match self.astar_canonical(model, start, goal, options)? {
+                Some(found) => Ok(found),
+                None => {
+                    // a path longer than the 4-byte state holds: the 8-byte A* from scratch
+                    self.slots8 = Vec::new();
+                    self.slots = vec![0; self.rows * self.cols];
+                    self.open = RadixHeap::new();
+                    self.astar(model, start, goal, options)
+                }
+            },
             Algorithm::AStar => self.astar(model, start, goal, options),
             Algorithm::Jps => self.jps(model, start, goal, options),
         }?;
@@ -89,6 +112,11 @@ impl Search {
         }
         if !self.slots4.is_empty() {
             let (cells, cost) = self.astar_path(model, start, goal, |index| self.slots4[index] as u64 & 0b11);
+            self.goal = (goal, cost);
+            return Ok(cells);
+        }
+        if !self.slots8.is_empty() {
+            let (cells, cost) = self.astar_path(model, start, goal, |index| self.slots8[index] as u64 & 0b111);
             self.goal = (goal, cost);
             return Ok(cells);
         }
@@ -242,7 +270,7 @@ impl Search {
 
     /// A* on a 4-connected uniform-cost grid: g and f are integers and, with the Manhattan heuristic,
     /// every push has f equal to the current minimum or 2 more, so the open list is two stacks of
-    /// cell indices (a bucket queue) and a cell's state is one `u32`: see [`GRID4_BITS`]. Ties go
+    /// cell indices (a bucket queue) and a cell's state is one byte: see [`REACHED4`]. Ties go
     /// last-in first-out, as in the radix heap.
     pub(super) fn astar_grid4<M: CellModel>(
         &mut self,
@@ -253,18 +281,17 @@ impl Search {
     ) -> Result<bool, PlanError> {
         let (rows, cols) = (self.rows, self.cols);
         let (goal_row, goal_col) = (goal / cols, goal % cols);
+        let limit = options.max_expansions.unwrap_or(usize::MAX);
         let slots = &mut self.slots4;
-        slots[start] = REACHED4; // g = 0
+        slots[start] = REACHED4; // g ≡ 0
         let mut current: Vec<u32> = vec![start as u32];
         let mut later: Vec<u32> = Vec::new();
-        let mut f = ((start / cols).abs_diff(goal_row) + (start % cols).abs_diff(goal_col)) as u32;
         loop {
             let Some(index) = current.pop() else {
                 if later.is_empty() {
                     return Ok(false);
                 }
                 std::mem::swap(&mut current, &mut later);
-                f += 2;
                 continue;
             };
             let index = index as usize;
@@ -272,31 +299,37 @@ impl Search {
             if slot & CLOSED4 != 0 {
                 continue;
             }
-            if let Some(limit) = options.max_expansions {
-                if self.expansions >= limit {
-                    return Err(PlanError::ExpansionLimit { limit });
-                }
+            if self.expansions >= limit {
+                return Err(PlanError::ExpansionLimit { limit });
             }
             slots[index] = slot | CLOSED4;
             if index == goal {
                 return Ok(true);
             }
             self.expansions += 1;
-            let g = (slot >> 4) + 1;
+            let g = ((slot >> 4) + 1) & 15; // the successors' g, modulo 16
+                                            // (u32 division: grids have fewer than 2³² cells, and it is several times cheaper than u64's)
+            let (row, col) = (
+                (index as u32 / cols as u32) as usize,
+                (index as u32 % cols as u32) as usize,
+            );
+            let h = row.abs_diff(goal_row) + col.abs_diff(goal_col);
             for_each_neighbour(
                 model,
                 rows,
                 cols,
                 index,
-                index / cols,
-                index % cols,
+                row,
+                col,
                 options,
-                |next, row, col, _, direction| {
+                |next, next_row, next_col, _, direction| {
                     let old = slots[next];
-                    if old & CLOSED4 == 0 && (old == 0 || g < old >> 4) {
-                        slots[next] = g << 4 | REACHED4 | direction as u32;
-                        let h = (row.abs_diff(goal_row) + col.abs_diff(goal_col)) as u32;
-                        if g + h == f {
+                    // the stored g less the new one, modulo 16, in −8..8 (the true difference is within ±4)
+                    let better = ((old >> 4).wrapping_sub(g) & 15).wrapping_add(8) & 15;
+                    if old & CLOSED4 == 0 && (old == 0 || better > 8) {
+                        slots[next] = g << 4 | REACHED4 | direction as u8;
+                        // f rises by 1 plus the heuristic's change: 0 (nearer the goal) or 2
+                        if next_row.abs_diff(goal_row) + next_col.abs_diff(goal_col) < h {
                             current.push(next as u32);
                         } else {
                             later.push(next as u32);
