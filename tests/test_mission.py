@@ -22,6 +22,7 @@ from afdsc.experiment.track import ReferenceTrack, braking_reference
 from afdsc.nav.maps import Costmap, MapFrame, inflate_occupancy
 from afdsc.nav.maps.costmap import INSCRIBED
 from afdsc.nav.route import MotionLimits, StartState, plan_route, point_c_reference
+from afdsc.sim.lidar import LaserScan
 
 
 @pytest.fixture(scope="module")
@@ -191,6 +192,44 @@ def test_planning_falls_back_to_the_seen_obstacles_when_the_unseen_margin_covers
     reference = result["reference"]
     assert reference is not None and result["error"] is None
     assert np.hypot(reference.x[0] - start.x, reference.y[0] - start.y) < 1e-9
+
+
+def test_a_device_sweep_with_an_angle_per_point_marks_the_cells_its_points_fall_in():
+    # an A1 revolution is not regular beams: each point has its own angle. The same echoes given as a regular
+    # scan and as a shuffled sweep (point_angles) must mark the same cells, the cells the points fall in.
+    room = load_room()
+    config = MissionConfig()
+    regular_sensing, sweep_sensing = (
+        Sensing(config, room, config.limits(0.05)),
+        Sensing(config, room, config.limits(0.05)),
+    )
+    pose = (-0.8, 0.75, math.pi / 2)  # the start, in the corridor; a wall of echoes 1.2 m ahead, across it
+    beams = 360
+    angles = -math.pi + 2 * math.pi / beams * np.arange(beams)
+    ranges = np.full(beams, np.inf)
+    ahead = np.abs(angles) < 0.2
+    ranges[ahead] = 1.2 / np.cos(angles[ahead])
+    common = dict(
+        stamp=0.0,
+        angle_min=-math.pi,
+        angle_max=math.pi,
+        angle_increment=2 * math.pi / beams,
+        scan_time=0.1,
+        range_min=0.15,
+        range_max=12.0,
+        sensor_pose=pose,
+    )
+    regular = LaserScan(ranges=ranges, **common)
+    order = np.random.default_rng(3).permutation(beams)
+    sweep = LaserScan(ranges=ranges[order], point_angles=angles[order], **common)
+    assert regular_sensing.fold(regular, 0.0, [], [])["marked"] is not None
+    marked = sweep_sensing.fold(sweep, 0.0, [], [])["marked"]
+    np.testing.assert_array_equal(marked, regular_sensing.layers.marked())
+    rows, cols = room.known.frame.world_to_cell(*regular.points().T)
+    expected = np.zeros_like(marked)
+    expected[rows, cols] = True
+    # every marked cell holds an echo (echoes next to mapped walls are the walls, not new obstacles)
+    assert marked.sum() > 5 and not (marked & ~expected).any()
 
 
 def test_footprint_clearance_against_hand_computed_distances():
