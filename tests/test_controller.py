@@ -83,12 +83,21 @@ def test_defaults_are_the_documented_ones():
     assert afdsc.Controller(fuzzy=None).config["fuzzy"] is False
 
 
-def test_default_gains_are_the_tuned_ones_kept_in_the_repository():
-    """Controller() is AFDSC-W as tuned for contract v1; the Rust default and tuned_gains.json must agree."""
+def test_the_default_is_the_v2_controller_and_v1_stays_a_preset():
+    """Controller() is AFDSC for contract v2 (the law on the estimator's state); v1's gains stay as presets
+    "v1" and "tuned", with no estimator."""
+    default, v2, v1 = afdsc.Controller().config, afdsc.Controller(preset="v2").config, afdsc.Controller(preset="v1")
+    assert default == v2 and default["estimator"] is not None
+    assert v1.config == afdsc.Controller(preset="tuned").config and v1.config["estimator"] is None
+    assert afdsc.BatchController(2).config == v2
+
+
+def test_v1_preset_gains_are_the_tuned_ones_kept_in_the_repository():
+    """Preset "v1" is AFDSC-W as tuned for contract v1; the Rust preset and tuned_gains.json must agree."""
     from afdsc.control.presets import tuned_gains
 
     tuned = tuned_gains()["tuned"]["afdsc"]["gains"]
-    cfg = afdsc.Controller().config
+    cfg = afdsc.Controller(preset="v1").config
     for key in ("c1", "lam", "c2"):
         assert cfg[key] == pytest.approx(tuned[key], rel=1e-15)
     for key in ("filter_time", "heading_weight", "boundary_layer"):
@@ -101,7 +110,7 @@ def test_default_gains_are_the_tuned_ones_kept_in_the_repository():
         de_range=fz["de_range"],
         outputs=[fz["scale"] * z for z in (20, 25, 30, 35, 40)],
     )
-    c = afdsc.Controller(torque_limit=1e6)
+    c = afdsc.Controller(preset="v1", torque_limit=1e6)
     rng = np.random.default_rng(5)
     for _ in range(20):
         pose, vel = rng.normal(0, 0.03, 3), rng.normal(0, 0.03, 2)
@@ -142,8 +151,14 @@ def test_step_returns_two_torques_within_the_limit():
     assert np.all(np.abs(tau) <= 2.0)
     d = c.diagnostics
     assert d["saturated"] is True
-    assert set(d) == {"e1", "e1_dot", "S", "c3", "alpha_f", "alpha_f_dot", "torque_demand", "saturated"}
+    law = {"e1", "e1_dot", "S", "c3", "alpha_f", "alpha_f_dot", "torque_demand", "saturated"}
+    # the default runs the law on the estimator's state, and shows the estimates
+    estimates = {"pose_estimate", "velocity_estimate", "disturbance", "mass_estimate", "wheel_slip"}
+    assert law | estimates <= set(d)
     assert np.any(np.abs(d["torque_demand"]) > 2.0)
+    v1 = afdsc.Controller(preset="v1", torque_limit=2.0)
+    v1.step([1.0, -1.0, 0.3], [0.0, 0.0], [0.0, 0.0, 0.0], [0.0, 0.0, 0.0])
+    assert set(v1.diagnostics) == law  # the paper's law alone reports its keys as before
 
 
 def test_accepts_lists_tuples_and_arrays_alike():

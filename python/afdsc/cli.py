@@ -52,7 +52,7 @@ _VERBS: List["tuple[str, str, Callable[[argparse.ArgumentParser], None], Verb]"]
     ),
     (
         "simulate",
-        "run a simulation scenario of the paper's study (contract v1) and write metrics.json + plots",
+        "run a simulation scenario of the paper's study (contract v1, or v2 with --contract v2) and write metrics.json + plots",
         _lazy("afdsc.sim.command", "add_arguments"),
         _lazy("afdsc.sim.command", "run_command"),
     ),

@@ -4,6 +4,11 @@ Over the window t ∈ [start, end] (default [2, 20] s): RMS and max of |e_x|, |e
 effort ∫‖τ‖² dt; chattering = mean |Δτ| per control period (over both wheels). The settling time is the
 first t after which ‖(e_x, e_y)‖ stays below the radius (1 cm) for the rest of the run, counted from
 t = 0 (a window starting at 2 s would hide it); ``None`` when the error never stays inside.
+
+Contract v2 (docs/spec.md, section 5) adds, beside these: ``slip_fraction``, the share of the control periods
+starting in the window in which a drive wheel's contact slid, and ``torque_hf_rms_nm``, the RMS of the command
+minus its centred 20 ms moving average (:func:`contract_v2_metrics`). Chattering, peak torque and effort are
+taken on the command (what the controller outputs, clipped at the limit), before the drive's delay and lag.
 """
 
 from __future__ import annotations
@@ -14,7 +19,7 @@ from typing import Dict, List, Optional, Sequence
 
 import numpy as np
 
-from afdsc.contract import METRIC_START, SETTLE_RADIUS
+from afdsc.contract import HF_TORQUE_AVERAGE, METRIC_START, SETTLE_RADIUS
 from afdsc.references import wrap_angle
 
 AXES = ("x", "y", "theta")
@@ -87,6 +92,50 @@ def robot_metrics(
     }
 
 
+def _in_window(t: np.ndarray, window: MetricWindow) -> np.ndarray:
+    return (t >= window.start - 1e-9) & (t <= window.end + 1e-9)
+
+
+def torque_hf_rms(
+    t: np.ndarray, torque: np.ndarray, window: MetricWindow = CONTRACT_V1, average: float = HF_TORQUE_AVERAGE
+) -> float:
+    """RMS over the window (both wheels) of the torque minus its centred moving average over ``average`` s:
+    2h + 1 samples, h = round(average / (2 dt)); a sample whose average would reach past either end of the run
+    is left out. ``torque`` (K, 2) sampled at ``t`` (the core's streamed metric, rust/src/simulation.rs)."""
+    t = np.asarray(t, dtype=float)
+    torque = np.asarray(torque, dtype=float)
+    dt = float(np.median(np.diff(t)))
+    half = max(1, int(round(average / dt / 2.0)))
+    span = 2 * half + 1
+    if len(t) < span:
+        return 0.0
+    sums = np.cumsum(np.vstack([np.zeros((1, torque.shape[1])), torque]), axis=0)
+    mean = (sums[span:] - sums[:-span]) / span  # average centred on samples half .. K − 1 − half
+    centre = torque[half : len(t) - half]
+    keep = _in_window(t[half : len(t) - half], window)
+    if not keep.any():
+        return 0.0
+    return float(np.sqrt(np.mean((centre[keep] - mean[keep]) ** 2)))
+
+
+def slip_fraction(t: np.ndarray, slid: np.ndarray, window: MetricWindow = CONTRACT_V1) -> Optional[float]:
+    """Share of the control periods starting in the window in which a contact slid; ``slid[k]`` is the period
+    [t_k, t_k+1) (the last sample starts no period). None when the window holds no period."""
+    t = np.asarray(t, dtype=float)
+    periods = _in_window(t[:-1], window)
+    if not periods.any():
+        return None
+    return float(np.asarray(slid[:-1], dtype=bool)[periods].mean())
+
+
+def contract_v2_metrics(
+    t: np.ndarray, torque: np.ndarray, slid: np.ndarray, window: MetricWindow = CONTRACT_V1
+) -> Dict[str, object]:
+    """Contract v2's added metrics of one robot (docs/spec.md, section 5): ``slip_fraction`` and
+    ``torque_hf_rms_nm`` (v1's ``chattering`` already is the command's)."""
+    return {"slip_fraction": slip_fraction(t, slid, window), "torque_hf_rms_nm": torque_hf_rms(t, torque, window)}
+
+
 def _median(values: List[Optional[float]]) -> Optional[float]:
     # a robot that never settles counts as settling at +inf, so the median is None only when most never settle
     numbers = [math.inf if v is None else float(v) for v in values]
@@ -109,4 +158,15 @@ def median_metrics(per_seed: Sequence[Dict[str, object]]) -> Dict[str, object]:
     return out
 
 
-__all__ = ["AXES", "CONTRACT_V1", "MetricWindow", "median_metrics", "robot_metrics", "settling_time", "tracking_errors"]
+__all__ = [
+    "AXES",
+    "CONTRACT_V1",
+    "MetricWindow",
+    "contract_v2_metrics",
+    "median_metrics",
+    "robot_metrics",
+    "settling_time",
+    "slip_fraction",
+    "torque_hf_rms",
+    "tracking_errors",
+]

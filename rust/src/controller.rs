@@ -168,7 +168,7 @@ pub struct ControllerConfig {
     pub traction: Option<TractionLimit>,
 }
 
-/// Named gain sets: `tuned` (the default), `v1` (the same), `v2` and `paper`.
+/// Named gain sets: `tuned` and `v1` (the same: tuned under contract v1), `v2` (the default) and `paper`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum GainPreset {
     /// AFDSC-W, tuned under contract v1 (docs/simulation.md): weighted left inverses, a boundary layer,
@@ -310,8 +310,9 @@ impl ControllerConfig {
 }
 
 impl Default for ControllerConfig {
+    /// [`ControllerConfig::v2`]; v1's gains stay as [`ControllerConfig::tuned`] (presets `tuned`, `v1`).
     fn default() -> Self {
-        Self::tuned()
+        Self::v2()
     }
 }
 
@@ -1171,7 +1172,7 @@ mod tests {
 
     #[test]
     fn switching_feedforward_mode_keeps_the_filter_output_continuous() {
-        let mut c = Controller::new(ControllerConfig::default()).unwrap();
+        let mut c = Controller::new(ControllerConfig::tuned()).unwrap();
         let (pose, vel, reference, ref_vel) = ([0.02, -0.01, 0.1], [0.3, 0.2], [0.0, 0.0, 0.05], [0.3, 0.0, 0.1]);
         c.step(pose, vel, reference, ref_vel, None).unwrap();
         let before = c.state().diagnostics.alpha_f;
@@ -1190,7 +1191,7 @@ mod tests {
         let cfg = ControllerConfig {
             heading_weight: 0.01,
             torque_limit: 1e6,
-            ..ControllerConfig::default()
+            ..ControllerConfig::tuned()
         };
         let robot = cfg.robot;
         let mut c = Controller::new(cfg).unwrap();

@@ -776,7 +776,8 @@ mod tests {
     #[test]
     fn the_tracker_closes_the_loop_and_settles() {
         let mut sim = loop_for(3, 1001);
-        let mut controller = BatchController::new(3, ControllerConfig::default()).unwrap();
+        // the v1-tuned law on this contract-v1 loop (the v2 default expects v2's delayed drive)
+        let mut controller = BatchController::new(3, ControllerConfig::tuned()).unwrap();
         let mut law = CoreLaw::new(&mut controller, true);
         sim.run(&mut law, &vec![[0.0; 3]; 3 * 1001], None).unwrap();
         assert_eq!(sim.remaining(), 0);

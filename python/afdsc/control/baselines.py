@@ -7,6 +7,10 @@
 - ``kanayama``: Kanayama's kinematic tracker on the axle midpoint (v_c = v_r cos e_θ + k_x e_x,
   ω_c = ω_r + v_r (k_y e_y + k_θ sin e_θ)) with a computed-torque inner loop on the nominal model.
 
+SMC and Kanayama take an optional first-order low-pass on the measured velocity (gain ``velocity_filter``, its
+time constant in s; 0 or absent is none, as under contract v1): the smoothing a builder gives a law that has
+no estimator, tuned with the rest of its gains under contract v2.
+
 Every controller knows only the NOMINAL model (contract v1: m = 10 kg, I = 0.56 kg·m², F̂ = 0), never the
 plant's. Gains are JSON-friendly dicts, named in :mod:`afdsc.control.presets`.
 """
@@ -91,6 +95,26 @@ class CoreTracker(Tracker):
         return self._controller.diagnostics["c3"]
 
 
+class VelocityFilter:
+    """First-order low-pass y ← y + (1 − e^(−Ts/T)) (v − y) on the (N, 2) measured velocity, exact for a
+    held input; starts at the first measurement. ``time_constant`` 0 passes the measurement through."""
+
+    def __init__(self, time_constant: float, ts: float):
+        if not time_constant >= 0:
+            raise ValueError(f"gains.velocity_filter: must be >= 0 s, got {time_constant}")
+        self.alpha = 1.0 if time_constant == 0 else -np.expm1(-ts / time_constant)
+        self.state: Optional[np.ndarray] = None
+
+    def __call__(self, velocity: np.ndarray) -> np.ndarray:
+        if self.alpha == 1.0:
+            return velocity
+        if self.state is None:
+            self.state = np.array(velocity, dtype=float)
+        else:
+            self.state = self.state + self.alpha * (velocity - self.state)
+        return self.state
+
+
 class SlidingModeTracker(Tracker):
     """Classic SMC on point C without the DSC filter (see module docstring)."""
 
@@ -106,8 +130,10 @@ class SlidingModeTracker(Tracker):
         self.limit = torque_limit
         if min(self.lam.min(), self.k.min(), self.K.min(), self.w) <= 0 or self.phi < 0:
             raise ValueError("gains: smc needs lam, k, K, heading_weight > 0 and boundary_layer >= 0")
+        self.filter = VelocityFilter(float(gains.get("velocity_filter", 0.0)), ts)
 
     def step(self, pose, velocity, ref_pose, ref_velocity, ref_accel, ref_unicycle, ref_unicycle_rate):
+        velocity = self.filter(velocity)
         a = self.model.offset
         theta = pose[:, 2]
         c, s = np.cos(theta), np.sin(theta)
@@ -140,8 +166,10 @@ class KanayamaTracker(Tracker):
         if min(self.g.values()) <= 0:
             raise ValueError("gains: kanayama needs kx, ky, ktheta, kv, kw > 0")
         self.limit = torque_limit
+        self.filter = VelocityFilter(float(gains.get("velocity_filter", 0.0)), ts)
 
     def step(self, pose, velocity, ref_pose, ref_velocity, ref_accel, ref_unicycle, ref_unicycle_rate):
+        velocity = self.filter(velocity)
         a = self.model.offset
         theta, theta_r = pose[:, 2], ref_pose[:, 2]
         c, s = np.cos(theta), np.sin(theta)

@@ -1,6 +1,12 @@
 """Named gain sets of every controller the project compares (AFDSC, DSC, SMC, Kanayama): the paper's,
-the hand-set start points of tuning, and the tuned ones stored in ``tuned_gains.json``; and the JSON form of
+the hand-set start points of tuning, ``default`` (what ``afdsc.Controller()`` ships, and DSC as the same
+with its fuzzy system off), and the tuned ones stored in ``tuned_gains.json`` (contract v1: ``tuned``,
+``tuned-w1``) and ``tuned_gains_v2.json`` (contract v2: ``tuned-v2``); and the JSON form of
 ``afdsc.Controller``'s keyword arguments that tuning writes.
+
+An AFDSC/DSC gain set may name the core preset its unnamed keywords come from (``"preset": "v2"``: the law
+on the estimator's state); one that names none is a contract-v1 set and builds on preset ``v1``, so that
+changing the core's default does not change any v1 figure.
 """
 
 from __future__ import annotations
@@ -8,7 +14,7 @@ from __future__ import annotations
 import copy
 import json
 import os
-from typing import Any, Dict, Mapping
+from typing import Any, Dict, Mapping, Optional
 
 import afdsc
 
@@ -16,6 +22,8 @@ KINDS = ("afdsc", "dsc", "smc", "kanayama")
 
 
 TUNED_GAINS_PATH = os.path.join(os.path.dirname(__file__), "tuned_gains.json")
+#: The gains tuned under contract v2 (variant ``tuned-v2``), kept apart so that each file names one contract.
+TUNED_GAINS_V2_PATH = os.path.join(os.path.dirname(__file__), "tuned_gains_v2.json")
 
 
 _PAPER_AFDSC = {
@@ -38,6 +46,31 @@ PAPER_GAINS: Dict[str, dict] = {
 }
 
 
+#: The fuzzy system of the core's preset v2: the paper's rule table on universes of 0.1 m and 0.5 m/s with
+#: the outputs scaled by 1.5 (c3 from 30 to 60, 45 on the surface). ``tests/test_contract_v2_sim.py`` keeps
+#: :data:`V2_EXPLICIT` equal to ``afdsc.Controller(preset="v2")``.
+V2_FUZZY = {"preset": "paper", "e_range": 0.1, "de_range": 0.5, "scale": 1.5}
+#: c3 of the v2 fuzzy system at zero error and zero rate (the DSC that compares with it).
+V2_SURFACE_C3 = 45.0
+
+#: What ``afdsc.Controller()`` runs (the core's preset v2), with q̈_d passed as the study passes it.
+DEFAULT_GAINS: Dict[str, dict] = {
+    "afdsc": {"preset": "v2", "feedforward": True},
+    "dsc": {"preset": "v2", "feedforward": True, "fuzzy": None, "c3": [V2_SURFACE_C3] * 3},
+}
+
+
+def _v2_explicit() -> dict:
+    """Preset v2's law gains written out (the start point of v2 tuning; the preset keeps the estimator)."""
+    config = afdsc.Controller(preset="v2").config
+    gains = {"preset": "v2", "feedforward": True, "fuzzy": dict(V2_FUZZY)}
+    for key in ("c1", "lam", "c2", "filter_time", "heading_weight", "boundary_layer"):
+        gains[key] = copy.deepcopy(config[key])
+    # the estimator's pose gain is tuned with the law's; its other options stay the preset's
+    gains["estimator"] = {"pose_gain": copy.deepcopy(config["estimator"]["pose_gain"])}
+    return gains
+
+
 #: Hand-set starting points of the tuning (and the gains used before any tuning ran).
 START_GAINS: Dict[str, dict] = {
     "afdsc": dict(_PAPER_AFDSC, heading_weight=0.01, feedforward=True),
@@ -53,16 +86,49 @@ START_GAINS: Dict[str, dict] = {
 }
 
 
-def tuned_gains(path: str = TUNED_GAINS_PATH) -> Dict[str, dict]:
-    """The tuned gains per variant name ("tuned", "tuned-w1") and kind; empty when no tuning was saved."""
-    if not os.path.exists(path):
-        return {}
-    with open(path, encoding="utf-8") as handle:
-        return json.load(handle).get("variants", {})
+#: Starting points of tuning under contract v2: AFDSC and DSC from the core's preset v2 (DSC with c3 at the
+#: fuzzy surface value); SMC and Kanayama from their v1 start with a first-order low-pass on the encoder
+#: velocity (``velocity_filter``, s), the smoothing a builder gives a law that has no estimator.
+V2_START_GAINS: Dict[str, dict] = {
+    "afdsc": _v2_explicit(),
+    "dsc": dict(_v2_explicit(), fuzzy=None, c3=[V2_SURFACE_C3] * 3),
+    "smc": dict(START_GAINS["smc"], velocity_filter=0.005),
+    "kanayama": dict(START_GAINS["kanayama"], velocity_filter=0.005),
+}
+
+#: The gain set a contract's runs use unless told: v1's tuned sets; under v2 the shipped default for AFDSC
+#: and DSC (``afdsc.Controller()``, and the same with c3 fixed) and the v2-tuned sets of the baselines.
+DEFAULT_VARIANTS = {
+    "v1": {kind: "tuned" for kind in KINDS},
+    "v2": {"afdsc": "default", "dsc": "default", "smc": "tuned-v2", "kanayama": "tuned-v2"},
+}
+
+
+def default_variant(kind: str, contract: str = "v1") -> str:
+    """The variant a run of ``kind`` under ``contract`` uses when none is named."""
+    if kind not in KINDS:
+        raise ValueError(f"controller: expected one of {KINDS}, got {kind!r}")
+    try:
+        return DEFAULT_VARIANTS[contract][kind]
+    except KeyError:
+        raise ValueError(f"contract: expected one of {sorted(DEFAULT_VARIANTS)}, got {contract!r}") from None
+
+
+def tuned_gains(path: Optional[str] = None) -> Dict[str, dict]:
+    """The tuned gains per variant name ("tuned", "tuned-w1", "tuned-v2") and kind, from ``path`` or from
+    both stored files; empty when no tuning was saved."""
+    variants: Dict[str, dict] = {}
+    for one in [path] if path is not None else [TUNED_GAINS_PATH, TUNED_GAINS_V2_PATH]:
+        if os.path.exists(one):
+            with open(one, encoding="utf-8") as handle:
+                for name, kinds in json.load(handle).get("variants", {}).items():
+                    variants.setdefault(name, {}).update(kinds)
+    return variants
 
 
 def gains_for(kind: str, variant: str) -> dict:
-    """Gains of a controller kind under a named variant: "paper", "start", or a tuned variant."""
+    """Gains of a controller kind under a named variant: "paper", "start", "start-v2", "default", or a tuned
+    variant."""
     if kind not in KINDS:
         raise ValueError(f"controller: expected one of {KINDS}, got {kind!r}")
     if variant == "paper":
@@ -71,20 +137,32 @@ def gains_for(kind: str, variant: str) -> dict:
         return PAPER_GAINS[kind]
     if variant == "start":
         return START_GAINS[kind]
+    if variant == "start-v2":
+        return V2_START_GAINS[kind]
+    if variant == "default":
+        if kind not in DEFAULT_GAINS:
+            raise ValueError(f"variant: 'default' is afdsc.Controller() (afdsc, dsc), not {kind!r}; use 'tuned-v2'")
+        return DEFAULT_GAINS[kind]
     table = tuned_gains()
     if variant not in table or kind not in table[variant]:
-        known = ["paper", "start"] + sorted(v for v in table if kind in table[v])
+        known = ["paper", "start", "start-v2"] + (["default"] if kind in DEFAULT_GAINS else [])
+        known += sorted(v for v in table if kind in table[v])
         raise ValueError(f"variant: no {variant!r} gains for {kind!r}; known: {known}")
     return table[variant][kind]["gains"]
 
 
 def controller_kwargs(kind: str, gains: Mapping[str, Any]) -> dict:
     """JSON keyword arguments of ``afdsc.Controller`` for AFDSC/DSC gains (the fuzzy system as a mapping of
-    FuzzyGain's arguments; ``feedforward`` is the loop's choice to pass q̈_d, not a controller argument)."""
+    FuzzyGain's arguments; ``feedforward`` is the loop's choice to pass q̈_d, not a controller argument). A
+    gain set that names no ``preset`` is a contract-v1 set: preset ``v1`` under it."""
     kwargs = {k: copy.deepcopy(v) for k, v in gains.items() if k not in ("fuzzy", "feedforward")}
-    kwargs.setdefault("boundary_layer", 0.0)  # a gain set without one is the paper's sgn(S)
+    if "preset" not in kwargs:
+        kwargs["preset"] = "v1"
+        kwargs.setdefault("boundary_layer", 0.0)  # a v1 gain set without one is the paper's sgn(S)
     fuzzy = gains.get("fuzzy")
     if kind == "afdsc":
+        if "fuzzy" not in gains and gains.get("preset") not in (None, "v1", "tuned"):
+            return kwargs  # the preset's own fuzzy system
         if fuzzy is None:
             raise ValueError("gains: afdsc needs a 'fuzzy' entry (use the dsc controller for fixed c3)")
         scale = float(fuzzy.get("scale", 1.0))

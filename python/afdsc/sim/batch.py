@@ -12,9 +12,10 @@ Metrics are contract v1's (docs/spec.md, section 4) computed on the TRUE pose, s
 that a batch of thousands of 20 s runs needs no trajectory memory; ``tests/test_campaign.py`` checks the
 stream against the whole-trajectory definition.
 
-Behind the seam is one simulator, ``contract-v1``: the project's (:mod:`afdsc.sim`: the true-robot plant in
-Rust, contract v1's sensors, scenarios and baselines). Rows name it, so that a later contract version or
-simulator is told apart.
+Behind the seam is one simulator, named ``contract-v1`` for the contract it was first written for: the
+project's (:mod:`afdsc.sim`: the true-robot plant in Rust, the contracts' sensors, scenarios and baselines).
+It runs either contract (``RunBatch.contract``: v2 puts every plant on v2's floor behind v2's drive, see
+:func:`afdsc.sim.plant.for_contract`). Rows name both, so that another contract or simulator is told apart.
 """
 
 from __future__ import annotations
@@ -27,7 +28,7 @@ from typing import Dict, List, Tuple
 import numpy as np
 
 from afdsc import _core
-from afdsc.contract import CONTROL_PERIOD, DIVERGED_ERROR, SETTLE_RADIUS
+from afdsc.contract import CONTROL_PERIOD, DEFAULT_CONTRACT, DIVERGED_ERROR, SETTLE_RADIUS, check_contract
 
 SIMULATORS = ("contract-v1",)
 
@@ -56,6 +57,8 @@ METRIC_COLUMNS = (
     "peak_torque_nm",
     "effort",
     "chattering",
+    "torque_hf_rms_nm",
+    "slip_fraction",
     "diverged",
 )
 
@@ -77,8 +80,10 @@ class RunBatch:
     seeds: Tuple[int, ...]
     duration: float = 20.0
     simulator: str = "contract-v1"
+    contract: str = DEFAULT_CONTRACT
 
     def __post_init__(self) -> None:
+        check_contract(self.contract)
         if self.simulator not in SIMULATORS:
             raise ValueError(f"simulator: expected one of {SIMULATORS}, got {self.simulator!r}")
         if not (math.isfinite(self.duration) and self.duration >= 10 * CONTROL_PERIOD):
@@ -129,10 +134,13 @@ class StreamingMetrics:
 
 
 def metric_rows(summary: Dict[str, np.ndarray]) -> List[Dict[str, object]]:
-    """One row of :data:`METRIC_COLUMNS` per robot from the core's metric arrays."""
+    """One row of :data:`METRIC_COLUMNS` per robot from the core's metric arrays (``slip_fraction`` None
+    when the window held no period)."""
     out = []
+    slip = summary.get("slip_fraction")
     for i in range(len(summary["effort"])):
         settle = float(summary["settling_time_s"][i])
+        slipped = None if slip is None or math.isnan(float(slip[i])) else float(slip[i])
         row: Dict[str, object] = {}
         for axis, name in enumerate(("x", "y", "theta")):
             row[f"max_error_{name}"] = float(summary["max_error"][i, axis])
@@ -144,6 +152,8 @@ def metric_rows(summary: Dict[str, np.ndarray]) -> List[Dict[str, object]]:
                 "peak_torque_nm": float(summary["peak_torque_nm"][i]),
                 "effort": float(summary["effort"][i]),
                 "chattering": float(summary["chattering"][i]),
+                "torque_hf_rms_nm": float(summary["torque_hf_rms_nm"][i]),
+                "slip_fraction": slipped,
                 "diverged": bool(summary["diverged"][i]),
             }
         )

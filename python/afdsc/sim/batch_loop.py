@@ -1,4 +1,4 @@
-"""The contract-v1 simulator behind :func:`run_batch`: many plant points, one controller.
+"""The project's simulator behind :func:`run_batch`: many plant points, one controller, under contract v1 or v2.
 
 The same sampled-data loop as :func:`afdsc.sim.study.simulate` (measure → controller → plant holds the
 torques for Ts, RK4 at 0.1 ms; same sensors, same random streams per seed, same disturbance, same load
@@ -12,7 +12,10 @@ and a single scenario run does not:
 
 Python draws the noise (each seed's own generators, so a run's numbers do not depend on its batch) a
 chunk of periods at a time and hands each chunk to the loop; with AFDSC or DSC no Python runs per period.
-``tests/test_campaign.py`` checks that a batch gives the very numbers ``simulate`` gives.
+Under contract v2 the plants are the scenario's under v2 (:func:`afdsc.sim.plant.for_contract`, the rule of
+the core's ``contract="v2"``, which the loop is also given) and a point's ``plant.mu`` replaces the floor's μ.
+``tests/test_campaign.py`` (v1) and ``tests/test_contract_v2_sim.py`` (v2) check that a batch gives the very
+numbers ``simulate`` gives.
 """
 
 from __future__ import annotations
@@ -28,7 +31,7 @@ from afdsc.contract import DIVERGED_ERROR, PLANT_SUBSTEP, SETTLE_RADIUS, metric_
 from afdsc.control.baselines import CoreTracker, NominalModel, Tracker, make_tracker
 from afdsc.sim import scenarios as scenario_module
 from afdsc.sim.batch import RunBatch, metric_rows
-from afdsc.sim.plant import Plant, PlantConfig, Traction
+from afdsc.sim.plant import Plant, PlantConfig, Traction, for_contract
 from afdsc.sim.sensors import generators
 
 #: Periods of pose noise / disturbance drawn and run at a time: bounded memory, same numbers as drawing
@@ -95,7 +98,7 @@ def run(batch: RunBatch) -> Tuple[List[Dict[str, object]], int]:
     seeds = [int(s) for s in batch.seeds]
     per_point = len(seeds)
     points = [dict(p) for p in batch.points]
-    configs = [plant_for(sc.plant, p) for p in points]
+    configs = [plant_for(for_contract(sc.plant, batch.contract), p) for p in points]
     n = per_point * len(points)
     ref = references.builtin(sc.reference, duration, ts, offset=sc.plant.offset)
     start = ref.pose[0] + np.asarray(sc.initial_offset)
@@ -121,6 +124,7 @@ def run(batch: RunBatch) -> Tuple[List[Dict[str, object]], int]:
         window=metric_window(duration),
         settle_radius=SETTLE_RADIUS,
         diverged_error=DIVERGED_ERROR,
+        contract=batch.contract,
     )
     # One stream set per robot: a seed's noise is the same at every point (common random numbers), and
     # each robot's streams are exactly those that simulate() gives that seed.

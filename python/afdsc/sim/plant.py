@@ -2,7 +2,10 @@
 
 :class:`PlantConfig` is contract v1's plant by default (docs/spec.md, section 4): reduced dynamics of spec
 section 1, viscous + smooth Coulomb friction, ±10 N·m actuators, no slip. ``traction=Traction(mu=...)``
-turns on the wheel-slip model (friction-limited tyre forces, Karnopp stick/slip, see rust/src/plant.rs).
+turns on the wheel-slip model (friction-limited tyre forces, Karnopp stick/slip, see rust/src/plant.rs);
+``actuator_delay``/``actuator_lag`` make the drive non-ideal. :func:`for_contract` gives a plant under a
+contract: v2 (spec section 5) puts it on the dry friction-limited floor unless it has its own, gives its
+wheels spin inertia and puts v2's drive (one period of delay, a 2 ms lag) between command and wheel.
 :class:`Plant` steps N robots at once (RK4 at 0.1 ms inside Rust, torques held over each call).
 :class:`SingleRobotPlant` is the one-robot adapter with the :class:`EmulatedPlant` interface that the
 STM32 emulator drives.
@@ -17,7 +20,17 @@ import numpy as np
 
 from afdsc import _core
 from afdsc.common import checks
-from afdsc.contract import CASE_MASS, PLANT_SUBSTEP, TORQUE_LIMIT
+from afdsc.contract import (
+    CASE_MASS,
+    PLANT_SUBSTEP,
+    TORQUE_LIMIT,
+    V2_ACTUATOR_DELAY,
+    V2_ACTUATOR_LAG,
+    V2_DRIVE_LOAD_FRACTION,
+    V2_FLOOR_MU,
+    V2_WHEEL_INERTIA,
+    check_contract,
+)
 
 # Column indices of the plant state (see rust/src/plant.rs).
 X, Y, THETA, U, W, OMEGA, PHI_R, PHI_L, OMEGA_R, OMEGA_L = range(10)
@@ -59,7 +72,9 @@ class Traction:
 
 @dataclass(frozen=True)
 class PlantConfig:
-    """The true robot. ``inertia=None`` is contract v1's I = 0.56 · m / 10."""
+    """The true robot. ``inertia=None`` is contract v1's I = 0.56 · m / 10. ``actuator_delay`` (control
+    periods, i.e. calls of :meth:`Plant.step`) and ``actuator_lag`` (s, a first-order lag) sit between the
+    command and the wheel; both 0 is contract v1's ideal drive."""
 
     mass: float = 10.0
     inertia: Optional[float] = None
@@ -74,10 +89,15 @@ class PlantConfig:
     torque_limit: float = TORQUE_LIMIT
     wheel_inertia: float = 0.0
     traction: Optional[Traction] = None
+    actuator_delay: int = 0
+    actuator_lag: float = 0.0
 
     def __post_init__(self) -> None:
         checks.positive(self, "mass", "wheel_radius", "half_track", "torque_limit", "coulomb_smoothing")
-        checks.non_negative(self, "offset", "com_offset", "rolling_resistance", "gravity", "wheel_inertia")
+        checks.non_negative(
+            self, "offset", "com_offset", "rolling_resistance", "gravity", "wheel_inertia", "actuator_lag"
+        )
+        checks.check_int("actuator_delay", self.actuator_delay, 0, 100)
         if len(self.viscous) != 2 or min(self.viscous) < 0:
             raise ValueError(f"viscous: expected 2 values >= 0, got {self.viscous}")
         if self.inertia is not None and not self.inertia > self.mass * self.com_offset**2:
@@ -108,6 +128,8 @@ class PlantConfig:
             torque_limit=self.torque_limit,
             wheel_inertia=self.wheel_inertia,
         )
+        if self.actuator_delay or self.actuator_lag:
+            kwargs.update(actuator_delay=self.actuator_delay, actuator_lag=self.actuator_lag)
         if self.traction is not None:
             t = self.traction
             kwargs.update(
@@ -125,6 +147,30 @@ def contract_v1(case: str = "A") -> PlantConfig:
         return PlantConfig(mass=CASE_MASS[case])
     except KeyError:
         raise ValueError(f"case: expected one of {sorted(CASE_MASS)}, got {case!r}") from None
+
+
+def for_contract(config: PlantConfig, contract: str) -> PlantConfig:
+    """The plant under a benchmark contract. v1: as given. v2 (docs/spec.md, section 5): a plant without a
+    friction-limited floor gets the dry one (μ = 0.8, 80 % of the weight on the driven wheels), wheels without
+    spin inertia get J_w = 0.002 kg·m², a floor of its own (the ``slip`` scenario's wet band, a campaign's μ)
+    is kept, and the drive becomes v2's (the command acts one period later, through a 2 ms lag). The same
+    rule as the core's ``contract="v2"`` (rust/src/plant.rs, ``PlantParams::contract_v2``), spelled out here
+    so that metrics.json shows the plant that ran; ``tests/test_contract_v2_sim.py`` checks they agree."""
+    if check_contract(contract) == "v1":
+        return config
+    traction = config.traction or Traction(mu=V2_FLOOR_MU, drive_load_fraction=V2_DRIVE_LOAD_FRACTION)
+    return replace(
+        config,
+        traction=traction,
+        wheel_inertia=config.wheel_inertia if config.wheel_inertia > 0 else V2_WHEEL_INERTIA,
+        actuator_delay=V2_ACTUATOR_DELAY,
+        actuator_lag=V2_ACTUATOR_LAG,
+    )
+
+
+def contract_plant(case: str = "A", contract: str = "v1") -> PlantConfig:
+    """A case's plant (see :func:`contract_v1`) under a contract (see :func:`for_contract`)."""
+    return for_contract(contract_v1(case), contract)
 
 
 class Plant:
@@ -173,7 +219,18 @@ class Plant:
 
     @property
     def sliding(self) -> np.ndarray:
+        """(N, 3) bool: right wheel, left wheel, lateral contact sliding at the end of the last step."""
         return self._core.sliding
+
+    @property
+    def slid_in_step(self) -> np.ndarray:
+        """(N, 3) bool: the same contacts, sliding at any RK4 substep of the last step (v2's slip count)."""
+        return self._core.slid_in_step
+
+    @property
+    def drive(self) -> np.ndarray:
+        """(N, 2) the drive's lag output (before saturation), N·m: what the wheels feel now."""
+        return self._core.drive
 
     @property
     def kinetic_energy(self) -> np.ndarray:
@@ -253,6 +310,8 @@ __all__ = [
     "PlantConfig",
     "SingleRobotPlant",
     "Traction",
+    "contract_plant",
     "contract_v1",
+    "for_contract",
     "pose_of_c",
 ]

@@ -3,6 +3,12 @@
 Loop, per control period Ts = 1 ms, for N robots (one per seed) at once:
 measure (true pose of C + noise; encoder counts differenced over Ts) → controller → plant holds the
 torques for Ts, integrated by RK4 at 0.1 ms in Rust. Metrics use the TRUE pose.
+
+``contract="v2"`` (docs/spec.md, section 5) runs the same loop on the scenario's plant under v2
+(:func:`afdsc.sim.plant.for_contract`): the plant's own drive applies the command one period later through
+its 2 ms lag (the loop does not delay it again), the encoders count the wheels' own angles, and the metrics
+gain ``slip_fraction`` (periods starting in the window with a sliding drive-wheel contact at any substep) and
+``torque_hf_rms_nm``. Chattering, peak torque and effort are the command's, as under v1.
 """
 
 from __future__ import annotations
@@ -17,10 +23,10 @@ import numpy as np
 
 from afdsc import metrics, references
 from afdsc.common.files import atomic_write
-from afdsc.contract import DEFAULT_CONTRACT, metric_window
+from afdsc.contract import DEFAULT_CONTRACT, check_contract, metric_window
 from afdsc.control.baselines import NominalModel, make_tracker
-from afdsc.control.presets import gains_for
-from afdsc.sim.plant import PHI_L, PHI_R, Plant, PlantConfig, pose_of_c
+from afdsc.control.presets import default_variant, gains_for
+from afdsc.sim.plant import PHI_L, PHI_R, Plant, PlantConfig, for_contract, pose_of_c
 from afdsc.sim.scenarios import Scenario, disturbance_b50, scenario
 from afdsc.sim.sensors import Sensors
 
@@ -39,8 +45,10 @@ class Run:
     pose: np.ndarray  # (K+1, N, 3) true pose of C at t_k
     torque: np.ndarray  # (K+1, N, 2) torque applied over [t_k, t_k + Ts); last row repeats
     c3: Optional[np.ndarray]  # (K+1, N, 3)
-    slid: Optional[np.ndarray]  # (K+1, N) whether any contact slid at t_k (slip model)
+    slid: Optional[np.ndarray]  # v1: (K+1, N) whether any contact slid at t_k (slip model); v2: in [t_k, t_k+1)
     wall_time_s: float
+    contract: str = DEFAULT_CONTRACT
+    plant: Optional[PlantConfig] = None  # the plant that ran (the scenario's under the contract)
     per_seed: List[dict] = field(default_factory=list)
     median: dict = field(default_factory=dict)
 
@@ -51,20 +59,26 @@ class Run:
 def simulate(
     scenario_name: str,
     controller: str = "afdsc",
-    variant: str = "tuned",
+    variant: Optional[str] = None,
     seeds: Sequence[int] = range(10),
     duration: Optional[float] = None,
     gains: Optional[dict] = None,
     record_c3: bool = True,
     model: NominalModel = NominalModel(),
     window: Optional[metrics.MetricWindow] = None,
+    contract: str = DEFAULT_CONTRACT,
 ) -> Run:
-    """Runs one scenario for one controller over all seeds at once and computes the metrics."""
+    """Runs one scenario for one controller over all seeds at once and computes the metrics. ``variant``
+    names the gain set (:func:`afdsc.control.presets.default_variant` of the contract when None)."""
+    check_contract(contract)
+    v2 = contract == "v2"
     sc = scenario(scenario_name)
     seeds = [int(s) for s in seeds]
     if not seeds:
         raise ValueError("seeds: need at least one seed")
     duration = sc.duration if duration is None else float(duration)
+    if variant is None:
+        variant = default_variant(controller, contract)
     if gains is None:
         gains = gains_for(controller, variant)
     ts, n = sc.ts, len(seeds)
@@ -79,7 +93,8 @@ def simulate(
     ref_uni, ref_uni_rate = tiled(ref.unicycle), tiled(unicycle_rate)
 
     start = ref.pose[0] + np.asarray(sc.initial_offset)
-    plant = Plant(sc.plant, np.tile(start, (n, 1)))
+    config = for_contract(sc.plant, contract)
+    plant = Plant(config, np.tile(start, (n, 1)))
     sensors = Sensors(sc.sensors, seeds, sc.plant.wheel_radius, sc.plant.half_track)
     pose_noise = sensors.pose_noise(steps + 1)
     disturbance = disturbance_b50(ref.t, sensors.rngs["disturbance"]) if sc.disturbance else None
@@ -88,7 +103,7 @@ def simulate(
     pose_log = np.empty((steps + 1, n, 3))
     torque_log = np.empty((steps + 1, n, 2))
     c3_log = np.full((steps + 1, n, 3), np.nan) if record_c3 else None
-    slip_log = np.zeros((steps + 1, n), dtype=bool) if sc.plant.traction is not None else None
+    slip_log = np.zeros((steps + 1, n), dtype=bool) if config.traction is not None else None
     offset = sc.plant.offset
     states = plant.states
     sensors.start_encoders(states[:, [PHI_R, PHI_L]])
@@ -110,19 +125,24 @@ def simulate(
         if k == steps:
             break
         if k == load_step_index:
-            plant.set_config(sc.plant.with_mass(sc.load_step[1]))
+            plant.set_config(config.with_mass(sc.load_step[1]))
         plant.step(tau, ts, None if disturbance is None else disturbance[k])
         states = plant.states
-        if slip_log is not None:
+        if v2:
+            slip_log[k] = plant.slid_in_step.any(axis=1)
+        elif slip_log is not None:
             slip_log[k + 1] = plant.sliding.any(axis=1)
     wall = time.perf_counter() - began
     if c3_log is not None and np.all(np.isnan(c3_log)):
         c3_log = None
     run = Run(sc, controller, variant, gains, seeds, ref, ref.t, pose_log, torque_log, c3_log, slip_log, wall)
+    run.contract, run.plant = contract, config
     win = window or metrics.MetricWindow(*metric_window(duration))
     for i, seed in enumerate(seeds):
         m = metrics.robot_metrics(ref.t, pose_log[:, i], ref.pose, torque_log[:, i], win)
-        if slip_log is not None:
+        if v2:
+            m.update(metrics.contract_v2_metrics(ref.t, torque_log[:, i], slip_log[:, i], win))
+        elif slip_log is not None:
             m["slip_fraction"] = float(slip_log[:, i].mean())
         run.per_seed.append(dict(seed=seed, **m))
     run.median = metrics.median_metrics(run.per_seed)
@@ -136,7 +156,7 @@ def summary(run: Run) -> dict:
         "scenario": run.scenario.name,
         "controller": run.controller,
         "variant": run.variant,
-        "contract": DEFAULT_CONTRACT,
+        "contract": run.contract,
         "in_contract": run.scenario.in_contract,
         "seeds": run.seeds,
         "duration_s": float(run.t[-1]),
@@ -144,7 +164,7 @@ def summary(run: Run) -> dict:
         "per_seed": run.per_seed,
         "reference": {"name": ref.name, "feasible": ref.feasible, "max_residual_m_s": ref.residual, "note": ref.note},
         "gains": run.gains,
-        "plant": _plant_doc(run.scenario.plant),
+        "plant": _plant_doc(run.plant or run.scenario.plant),
         "description": run.scenario.description,
         "wall_time_s": run.wall_time_s,
     }
@@ -186,7 +206,9 @@ def write_outputs(run: Run, out_dir: str, plots: bool = True) -> List[str]:
     if plots:
         from afdsc.sim import figures
 
-        title = f"{run.scenario.name} · {run.controller} ({run.variant}) · contract {DEFAULT_CONTRACT} · seed {run.seeds[0]}"
+        title = (
+            f"{run.scenario.name} · {run.controller} ({run.variant}) · contract {run.contract} · seed {run.seeds[0]}"
+        )
         written += figures.tracking_figures(
             out_dir,
             run.t,
