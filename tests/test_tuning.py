@@ -174,3 +174,65 @@ def test_lhs_local_reproduces_the_benchmark_tuner(monkeypatch):
     assert ours["objective"] == pytest.approx(theirs["objective"], rel=1e-9)
     # the same draws through the same arithmetic: the very same gains
     assert json.dumps(ours["gains"], sort_keys=True) == json.dumps(theirs["gains"], sort_keys=True)
+
+
+def test_the_chattering_bound_and_v2s_slip_bound_are_constraints_of_the_objective():
+    row = {
+        "max_error_x": 0.0019,
+        "max_error_y": 0.0,
+        "max_error_theta": 0.0,
+        "settling_time_s": 0.5,
+        "peak_torque_nm": 2.0,
+        "chattering": 0.2,
+        "slip_fraction": 0.0,
+    }
+    # v2 judges case A's settling against 0.6 s, v1 against 0.4 s
+    assert tuning.scenario_score([row], "paper-a", 10.0, "v2", 0.3)[0] == pytest.approx(0.5 / 0.6)
+    assert tuning.scenario_score([row], "paper-a", 10.0)[0] == pytest.approx(0.5 / 0.4)
+    # over the bound: + 1 + the relative excess, and the excess is reported for TPE's constraint
+    score, detail = tuning.scenario_score([dict(row, chattering=0.6)], "paper-a", 10.0, "v2", 0.3)
+    assert score == pytest.approx(0.5 / 0.6 + 2.0) and detail["excess"]["chattering_excess"] == pytest.approx(0.3)
+    score, detail = tuning.scenario_score([dict(row, slip_fraction=0.03)], "paper-a", 10.0, "v2", 0.3)
+    assert score == pytest.approx(0.5 / 0.6 + 3.0) and detail["excess"]["slip_excess"] == pytest.approx(0.02)
+    # the wet band of `slip` forces sliding whatever the controller does: no slip bound there
+    assert "slip_excess" not in tuning.scenario_score([dict(row, slip_fraction=0.3)], "slip", 10.0, "v2", 0.3)[1]
+    config = tiny(contract="v2", variant="tuned-v2")
+    assert config.chattering_bound == 0.3 and tiny().chattering_bound is None
+    assert tuning.constraint_names(config) == ["peak_torque_excess", "chattering_excess", "slip_excess"]
+    assert tiny(max_chattering=1.0).chattering_bound == 1.0
+    with pytest.raises(ValueError, match="^--variant"):
+        tiny(contract="v2")  # 'tuned' is v1's
+    with pytest.raises(ValueError, match="^--max-chattering"):
+        tiny(max_chattering=-1.0)
+    with pytest.raises(ValueError, match="^--contract"):
+        tiny(contract="v7")
+
+
+@pytest.mark.parametrize("kind", ["afdsc", "dsc", "smc", "kanayama"])
+def test_every_controller_tunes_under_v2_from_its_v2_start(kind):
+    """The first trial is the v2 start point (AFDSC/DSC: the core's preset v2; SMC/Kanayama: their start
+    with a velocity filter), every trial's detail carries the chattering and slip it was judged on."""
+    entry = tuning.tune(
+        tiny(controller=kind, variant="tuned-v2", contract="v2", budget=2, scenarios=("paper-a",), duration=0.8),
+        log=lambda s: None,
+    )
+    assert set(entry["gains"]) == set(presets.V2_START_GAINS[kind])
+    assert {"chattering", "slip_fraction"} <= set(entry["detail"]["paper-a"])
+
+
+def test_cli_tunes_under_v2_into_a_file_that_names_its_contract(tmp_path, capsys):
+    out = tmp_path / "v2.json"
+    args = ["tune", "--contract", "v2", "--controller", "kanayama", "--scenario", "paper-a", "--budget", "2"]
+    args += ["--seeds", "100", "--duration", "0.6", "--parallel", "2", "--local", "--out", str(out)]
+    assert main(args) == 0
+    doc = json.loads(out.read_text())
+    assert doc["contract"] == "v2"
+    entry = doc["variants"]["tuned-v2"]["kanayama"]
+    assert entry["contract"] == "v2" and "velocity_filter" in entry["gains"]
+    procedure = doc["procedures"]["tuned-v2/kanayama"]
+    assert procedure["max_chattering_nm"] == 0.3 and "--contract v2" in procedure["command"]
+    # a v2 result is not merged into a file of v1 gains
+    v1 = tmp_path / "v1.json"
+    v1.write_text(json.dumps({"contract": "v1", "variants": {}}))
+    assert main(args[:-1] + [str(v1)]) != 0
+    assert "--out:" in capsys.readouterr().err and json.loads(v1.read_text())["contract"] == "v1"

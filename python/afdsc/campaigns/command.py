@@ -8,7 +8,16 @@ import os
 from afdsc.campaigns.cluster import ClusterOptions
 from afdsc.campaigns.runner import run_campaign
 from afdsc.campaigns.spec import SPEC_HELP, load_spec
-from afdsc.campaigns.tuning import SAMPLERS, VARIANTS, TuneConfig, tune, write_result
+from afdsc.campaigns.tuning import (
+    SAMPLERS,
+    VARIANT_CONTRACT,
+    VARIANTS,
+    TuneConfig,
+    read_output,
+    tune,
+    write_result,
+)
+from afdsc.contract import CONTRACTS, DEFAULT_CONTRACT
 from afdsc.sim.batch import SIMULATORS
 
 
@@ -53,10 +62,24 @@ def add_tune_arguments(parser) -> None:
     parser.add_argument("--scenario", nargs="+", required=True, metavar="S", help="scenarios of the worst case")
     parser.add_argument("--budget", type=int, required=True, help="number of trials (the same for every controller)")
     parser.add_argument(
+        "--contract",
+        choices=CONTRACTS,
+        default=DEFAULT_CONTRACT,
+        help="benchmark contract the runs follow (default v1); v2 adds the chattering and slip constraints",
+    )
+    parser.add_argument(
         "--variant",
-        default="tuned",
+        default=None,
         choices=VARIANTS,
-        help="'tuned' (weighted inverses, boundary layer, feedforward) or 'tuned-w1' (printed law)",
+        help="'tuned' (v1's default: weighted inverses, boundary layer, feedforward), 'tuned-w1' (printed law), "
+        "'tuned-v2' (v2's default: the v2 law with its estimator; baselines with a velocity filter)",
+    )
+    parser.add_argument(
+        "--max-chattering",
+        type=float,
+        default=None,
+        metavar="NM",
+        help="bound on the median chattering, N·m per period (default under v2: 0.3; none under v1)",
     )
     parser.add_argument("--seeds", default="100-102", help="tuning seeds (default 100-102, not the evaluation 0-9)")
     parser.add_argument("--duration", type=float, default=10.0, help="simulated seconds per run (default 10)")
@@ -68,7 +91,11 @@ def add_tune_arguments(parser) -> None:
         help="'tpe' (Optuna, default) or 'lhs-local' (the procedure that reproduces the stored tuned gains)",
     )
     parser.add_argument("--sampler-seed", type=int, default=0)
-    parser.add_argument("--out", default="tuned_gains.json", help="JSON file the result is merged into")
+    parser.add_argument(
+        "--out",
+        default=None,
+        help="JSON file the result is merged into (default tuned_gains.json, under v2 tuned_gains_v2.json)",
+    )
     parser.add_argument("--scheduler", metavar="tcp://HOST:PORT", help="evaluate on this Dask cluster")
     parser.add_argument("--workers", type=int, help="LocalCluster worker processes (default: the number of cores)")
     parser.add_argument("--local", action="store_true", help="evaluate in this process, no Dask (small runs)")
@@ -86,18 +113,24 @@ def run_tune_verb(args) -> int:
     from afdsc.campaigns.cluster import ClusterOptions, close_client, dask_client
     from afdsc.common.arguments import parse_seeds
 
+    variant = args.variant or next(v for v, c in VARIANT_CONTRACT.items() if c == args.contract)
+    if args.out is None:
+        args.out = "tuned_gains.json" if args.contract == "v1" else f"tuned_gains_{args.contract}.json"
     config = TuneConfig(
         controller=args.controller,
         scenarios=tuple(args.scenario),
         budget=args.budget,
-        variant=args.variant,
+        variant=variant,
         seeds=parse_seeds(args.seeds, "--seeds"),
         duration=args.duration,
         parallel=args.parallel,
         sampler_seed=args.sampler_seed,
         simulator=args.simulator,
         sampler=args.sampler,
+        contract=args.contract,
+        max_chattering=args.max_chattering,
     )
+    read_output(args.out, config)  # a file of another contract is refused before the search, not after
     client = None
     if not args.local:
         client = dask_client(ClusterOptions(scheduler=args.scheduler, workers=args.workers))
@@ -118,7 +151,8 @@ def run_tune_verb(args) -> int:
     figures.tuning_history(
         entry["history"],
         plot,
-        f"afdsc tune {config.controller} ({config.variant}): {', '.join(config.scenarios)}, budget {config.budget}",
+        f"afdsc tune {config.controller} ({config.variant}, contract {config.contract}): "
+        f"{', '.join(config.scenarios)}, budget {config.budget}",
     )
     print(f"figure: {plot}")
     return 0

@@ -74,7 +74,7 @@ def run_campaign(
     tasks = plan_tasks(spec)
     points = sweep_points(spec)
     schema = result_schema(spec)
-    provenance = Provenance.here()
+    provenance = Provenance.here(spec.contract)
     done = completed_tasks(out, tasks)
     pending = [t for t in tasks if t.task_id not in done]
     total_runs = sum(t.runs for t in tasks)

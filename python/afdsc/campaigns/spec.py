@@ -15,7 +15,7 @@ import numpy as np
 
 from afdsc.common import checks
 from afdsc.common.arguments import parse_seeds
-from afdsc.contract import DEFAULT_CONTRACT
+from afdsc.contract import CONTRACTS, DEFAULT_CONTRACT
 from afdsc.sim.batch import PLANT_PARAMETERS, SIMULATORS
 
 SAMPLING_METHODS = ("grid", "random", "lhs")
@@ -26,12 +26,13 @@ AXIS_NAMES = {"x": 0, "y": 1, "theta": 2}
 
 SPEC_HELP = """\
 name: mass-friction          # names the campaign (a column of every row)
-simulator: contract-v1       # the only one: afdsc.sim under benchmark contract v1
-duration: 20.0               # simulated seconds per run (contract v1: 20)
+contract: v1                 # benchmark contract: v1 (default) or v2 (friction-limited floor, delayed lagged drive)
+simulator: contract-v1       # the only one: the project's simulator (afdsc.sim), which runs either contract
+duration: 20.0               # simulated seconds per run (the contracts: 20)
 batch_size: 100              # at most this many runs stepped together in one task
-scenarios: [paper-a]         # contract v1 scenarios
-controllers:                 # name: gains variant ('tuned', 'start', 'paper'), or a mapping
-  afdsc: tuned               #   {variant: tuned, heading_weight: 0.02, ...} (variant + overrides)
+scenarios: [paper-a]         # the study's scenarios (afdsc simulate --help)
+controllers:                 # name: gains variant ('tuned', 'start', 'paper'; under v2 'default', 'tuned-v2'),
+  afdsc: tuned               #   or a mapping {variant: tuned, heading_weight: 0.02, ...} (variant + overrides)
   dsc: tuned
 seeds: 0-9                   # '0-9', a list [0, 3, 7], or a count (10 = seeds 0..9)
 sweep:
@@ -124,8 +125,11 @@ class CampaignSpec:
     duration: float = 20.0
     batch_size: int = 100
     simulator: str = "contract-v1"
+    contract: str = DEFAULT_CONTRACT
 
     def __post_init__(self) -> None:
+        if self.contract not in CONTRACTS:
+            checks.fail("contract", f"expected one of {list(CONTRACTS)}, got {self.contract!r}")
         if not self.name or not isinstance(self.name, str):
             checks.fail("name", f"needs a non-empty string, got {self.name!r}")
         if not self.scenarios:
@@ -192,10 +196,9 @@ def spec_from_mapping(data: Any) -> CampaignSpec:
     for required in ("name", "scenarios", "controllers", "seeds"):
         if required not in data:
             checks.fail(required, "missing (required)")
-    if "contract" in data and str(data["contract"]) != DEFAULT_CONTRACT:
-        checks.fail(
-            "contract", f"this version runs contract {DEFAULT_CONTRACT}, the spec asks for {data['contract']!r}"
-        )
+    contract = data.get("contract", DEFAULT_CONTRACT)
+    if not isinstance(contract, str) or contract not in CONTRACTS:
+        checks.fail("contract", f"expected one of {list(CONTRACTS)}, got {contract!r}")
     scenarios = data["scenarios"]
     if isinstance(scenarios, str):
         scenarios = [scenarios]
@@ -267,6 +270,7 @@ def spec_from_mapping(data: Any) -> CampaignSpec:
         duration=data.get("duration", 20.0),
         batch_size=data.get("batch_size", 100),
         simulator=data.get("simulator", "contract-v1"),
+        contract=contract,
     )
 
 

@@ -24,10 +24,10 @@ class Provenance:
     contract: str = DEFAULT_CONTRACT
 
     @staticmethod
-    def here() -> "Provenance":
+    def here(contract: str = DEFAULT_CONTRACT) -> "Provenance":
         from afdsc import __version__
 
-        return Provenance(__version__, git_commit())
+        return Provenance(__version__, git_commit(), contract)
 
 
 def result_schema(spec: CampaignSpec):
@@ -94,7 +94,7 @@ def task_rows(
                 "task_cpu_time_s": raw["task_cpu_time_s"],
                 "robot_steps": raw["robot_steps"],
                 "simulator": task.batch.simulator,
-                "contract": provenance.contract,
+                "contract": task.batch.contract,
                 "package_version": provenance.package_version,
                 "git_commit": provenance.git_commit,
             }
@@ -178,7 +178,7 @@ def write_manifest(out: Path, spec: CampaignSpec, tasks: Sequence[Task], provena
 
 def summary_table(results_path: Path) -> str:
     """Per scenario and controller: runs, diverged runs, median / 95th percentile / worst max errors, median
-    peak torque (Markdown)."""
+    peak torque, chattering and slip fraction (Markdown)."""
     import pyarrow.parquet as pq
 
     table = pq.read_table(
@@ -190,6 +190,8 @@ def summary_table(results_path: Path) -> str:
             "max_error_y",
             "max_error_theta",
             "peak_torque_nm",
+            "chattering",
+            "slip_fraction",
             "diverged",
         ],
     ).to_pydict()
@@ -198,8 +200,9 @@ def summary_table(results_path: Path) -> str:
         groups.setdefault(key, []).append(i)
     lines = [
         "| scenario | controller | runs | diverged | max e_x mm (median / p95 / worst) | "
-        "max e_y mm (median / p95 / worst) | max e_θ mrad (median / p95 / worst) | peak τ N·m (median) |",
-        "| --- | --- | ---: | ---: | --- | --- | --- | ---: |",
+        "max e_y mm (median / p95 / worst) | max e_θ mrad (median / p95 / worst) | peak τ N·m (median) | "
+        "chattering N·m (median) | slip % (median) |",
+        "| --- | --- | ---: | ---: | --- | --- | --- | ---: | ---: | ---: |",
     ]
 
     def stats(values: np.ndarray) -> str:
@@ -208,12 +211,14 @@ def summary_table(results_path: Path) -> str:
     for (scenario, controller), idx in groups.items():
         col = {
             k: np.array([table[k][i] for i in idx], dtype=float)
-            for k in ("max_error_x", "max_error_y", "max_error_theta", "peak_torque_nm")
+            for k in ("max_error_x", "max_error_y", "max_error_theta", "peak_torque_nm", "chattering")
         }
+        slips = [table["slip_fraction"][i] for i in idx if table["slip_fraction"][i] is not None]
+        slip = f"{np.median(slips) * 100:.2f}" if slips else "n/a"
         diverged = int(sum(bool(table["diverged"][i]) for i in idx))
         lines.append(
             f"| {scenario} | {controller} | {len(idx)} | {diverged} | {stats(col['max_error_x'] * 1e3)} | "
             f"{stats(col['max_error_y'] * 1e3)} | {stats(col['max_error_theta'] * 1e3)} | "
-            f"{np.median(col['peak_torque_nm']):.2f} |"
+            f"{np.median(col['peak_torque_nm']):.2f} | {np.median(col['chattering']):.3f} | {slip} |"
         )
     return "\n".join(lines)

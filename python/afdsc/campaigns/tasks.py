@@ -9,7 +9,6 @@ from typing import Any, Dict, List, Mapping, Tuple
 
 from afdsc.campaigns.spec import AXIS_NAMES, CampaignSpec, ControllerEntry, sweep_points
 from afdsc.common import checks
-from afdsc.contract import DEFAULT_CONTRACT
 from afdsc.control.presets import gains_for
 from afdsc.sim.batch import RunBatch
 
@@ -76,7 +75,7 @@ def task_id_of(batch: RunBatch) -> str:
     """A hash of everything that determines the task's rows: rerunning a spec finds the same ids, and a
     changed parameter, seed, duration or simulator gives a new one (never a stale part reused)."""
     content = {
-        "contract": DEFAULT_CONTRACT,
+        "contract": batch.contract,
         "scenario": batch.scenario,
         "controller": batch.controller,
         "gains": json.loads(batch.gains_json),
@@ -92,7 +91,7 @@ def run_id_of(task: Task, point_index: int, seed: int) -> str:
     """A hash of what fixes one run's row, independent of how runs were batched into tasks."""
     point = task.batch.points[task.point_indices.index(point_index)]
     content = {
-        "contract": DEFAULT_CONTRACT,
+        "contract": task.batch.contract,
         "scenario": task.batch.scenario,
         "controller": task.batch.controller,
         "gains": json.loads(task.batch.gains_json),
@@ -145,6 +144,7 @@ def plan_tasks(spec: CampaignSpec) -> List[Task]:
                         seeds=tuple(chunk_seeds),
                         duration=float(spec.duration),
                         simulator=spec.simulator,
+                        contract=spec.contract,
                     )
                     tasks.append(Task(task_id_of(batch), batch, tuple(chunk_indices)))
     ids = [t.task_id for t in tasks]

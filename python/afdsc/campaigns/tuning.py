@@ -13,6 +13,14 @@ run. J ≤ 1 means every Table 2 figure is met. **Torque limit**: a scenario who
 reaches 99.9 % of the 10 N·m limit (saturating in steady state) adds 1 to its score; the same condition is
 given to Optuna's TPE sampler as a constraint.
 
+**Contract v2** (``--contract v2``): the same objective on the v2 plant with v2's settling bounds (0.6 s for
+case A, 0.8 s for B), and two more constraints, each adding 1 plus its relative excess to a scenario's score
+(and given to TPE): the median chattering (mean |Δτ| of the command per period) at most ``--max-chattering``
+(default 0.3 N·m, v2's bound; a bound may be given under v1 too), and on the dry-floor scenarios the median
+slip fraction at most 1 %. The search spaces are the ``tuned-v2`` entries of :data:`SPACES`: AFDSC and DSC
+from the core's preset v2 (the law on the estimator's state; the estimator's pose gain tuned with the law's),
+SMC and Kanayama with a first-order low-pass on the measured velocity, its time constant tuned with the rest.
+
 Search (``--sampler``): the first trial is the controller's hand-set start point
 (``afdsc.control.presets.START_GAINS``); then either Optuna's TPE (``tpe``, multivariate, seeded) or the
 procedure the stored gains came from (``lhs-local``: a Latin hypercube, then Gaussian steps around the best), over log-uniform ranges,
@@ -41,11 +49,25 @@ import numpy as np
 
 from afdsc.common.files import atomic_write
 from afdsc.common.progress import progress_bar
-from afdsc.contract import DEFAULT_CONTRACT, PAPER_TABLE2, SCENARIO_CASE, TORQUE_LIMIT, metric_window
-from afdsc.control.presets import START_GAINS, controller_kwargs
+from afdsc.contract import (
+    DEFAULT_CONTRACT,
+    SCENARIO_CASE,
+    TORQUE_LIMIT,
+    V2_MAX_CHATTERING,
+    V2_MAX_SLIP_FRACTION,
+    check_contract,
+    metric_window,
+    table2_bounds,
+)
+from afdsc.control.presets import START_GAINS, V2_START_GAINS, controller_kwargs
 from afdsc.sim.batch import RunBatch
 
-VARIANTS = ("tuned", "tuned-w1")
+VARIANTS = ("tuned", "tuned-w1", "tuned-v2")
+#: The contract each tuned variant is tuned under.
+VARIANT_CONTRACT = {"tuned": "v1", "tuned-w1": "v1", "tuned-v2": "v2"}
+#: Scenarios on a uniform dry floor under v2, where the slip bound applies (the slip scenario's wet band forces
+#: sliding whatever the controller does).
+DRY_SCENARIOS = ("paper-a", "paper-b", "paper-b50", "load-step")
 
 
 #: "tpe": Optuna's TPE; "lhs-local": the stored gains' procedure (start point, Latin hypercube over half the rest of
@@ -73,6 +95,15 @@ _IMPROVED = [("heading_weight", 1e-4, 1), ("boundary_layer", 1e-4, 0.1)]
 _C3 = [("c3_xy", 1, 300), ("c3_theta", 1, 300)]
 
 
+#: Under v2: the v2 universes reach past v1's (preset v2 sits at e_range 0.1, de_range 0.5), the estimator's
+#: pose gain, the baselines' velocity filter.
+_FUZZY_V2 = [("fuzzy_scale", 0.1, 10), ("e_range", 0.002, 0.5), ("de_range", 0.01, 5)]
+_ESTIMATOR = [("pose_gain", 0.002, 0.2)]
+_VELOCITY_FILTER = [("velocity_filter", 1e-4, 0.05)]
+_SMC = [("lam_xy", 1, 100), ("lam_theta", 1, 100), ("k", 0.01, 5), ("K_xy", 1, 300), ("K_theta", 1, 300)]
+_KANAYAMA = [("kx", 0.5, 100), ("ky", 1, 2000), ("ktheta", 0.5, 200), ("kv", 1, 500), ("kw", 1, 500)]
+
+
 #: (name, low, high) of each tuned parameter per (controller, variant); all log-uniform. "tuned-w1" is the
 #: printed law (w_θ = 1, sgn, no reference acceleration), "tuned" the AFDSC-W variant (weighted inverses, boundary layer).
 SPACES: Dict[Tuple[str, str], List[Tuple[str, float, float]]] = {
@@ -80,9 +111,12 @@ SPACES: Dict[Tuple[str, str], List[Tuple[str, float, float]]] = {
     ("dsc", "tuned-w1"): _CORE_LAW + _C3,
     ("afdsc", "tuned"): _CORE_LAW + _FUZZY + _IMPROVED,
     ("dsc", "tuned"): _CORE_LAW + _C3 + _IMPROVED,
-    ("smc", "tuned"): [("lam_xy", 1, 100), ("lam_theta", 1, 100), ("k", 0.01, 5), ("K_xy", 1, 300), ("K_theta", 1, 300)]
-    + _IMPROVED,
-    ("kanayama", "tuned"): [("kx", 0.5, 100), ("ky", 1, 2000), ("ktheta", 0.5, 200), ("kv", 1, 500), ("kw", 1, 500)],
+    ("smc", "tuned"): _SMC + _IMPROVED,
+    ("kanayama", "tuned"): _KANAYAMA,
+    ("afdsc", "tuned-v2"): _CORE_LAW + _FUZZY_V2 + _IMPROVED + _ESTIMATOR,
+    ("dsc", "tuned-v2"): _CORE_LAW + _C3 + _IMPROVED + _ESTIMATOR,
+    ("smc", "tuned-v2"): _SMC + _IMPROVED + _VELOCITY_FILTER,
+    ("kanayama", "tuned-v2"): _KANAYAMA + _VELOCITY_FILTER,
 }
 
 
@@ -98,8 +132,23 @@ class TuneConfig:
     sampler_seed: int = 0
     simulator: str = "contract-v1"
     sampler: str = "tpe"
+    contract: str = DEFAULT_CONTRACT
+    #: Median chattering bound, N·m per period (None: no bound; under v2 None means v2's 0.3).
+    max_chattering: Optional[float] = None
 
     def __post_init__(self) -> None:
+        check_contract(self.contract, "--contract")
+        if VARIANT_CONTRACT.get(self.variant, self.contract) != self.contract:
+            raise ValueError(
+                f"--variant: {self.variant!r} is tuned under contract {VARIANT_CONTRACT[self.variant]}, "
+                f"not {self.contract}; use {[v for v, c in VARIANT_CONTRACT.items() if c == self.contract]}"
+            )
+        if self.max_chattering is not None and not (
+            isinstance(self.max_chattering, (int, float))
+            and math.isfinite(self.max_chattering)
+            and self.max_chattering > 0
+        ):
+            raise ValueError(f"--max-chattering: needs a number of N·m per period > 0, got {self.max_chattering!r}")
         if self.sampler not in SAMPLERS:
             raise ValueError(f"--sampler: expected one of {SAMPLERS}, got {self.sampler!r}")
         if (self.controller, self.variant) not in SPACES:
@@ -128,9 +177,19 @@ class TuneConfig:
     def space(self) -> List[Tuple[str, float, float]]:
         return SPACES[(self.controller, self.variant)]
 
+    @property
+    def chattering_bound(self) -> Optional[float]:
+        """The chattering bound the search keeps: the one given, else v2's 0.3 under v2, else none."""
+        if self.max_chattering is not None:
+            return float(self.max_chattering)
+        return V2_MAX_CHATTERING if self.contract == "v2" else None
+
 
 def start_gains(kind: str, variant: str, simulator: str = "contract-v1") -> dict:
-    """The hand-set starting point; "tuned-w1" turns off the improvements (w_θ = 1, sgn, no feedforward)."""
+    """The hand-set starting point; "tuned-w1" turns off the improvements (w_θ = 1, sgn, no feedforward);
+    "tuned-v2" starts from :data:`afdsc.control.presets.V2_START_GAINS`."""
+    if variant == "tuned-v2":
+        return copy.deepcopy(V2_START_GAINS[kind])
     gains = copy.deepcopy(START_GAINS[kind])
     if variant == "tuned-w1":
         gains.update(heading_weight=1.0, boundary_layer=0.0, feedforward=False)
@@ -145,6 +204,9 @@ def read_parameter(gains: Mapping[str, Any], name: str) -> float:
             return float(gains[key][axis])
     if name in ("fuzzy_scale", "e_range", "de_range"):
         return float(gains["fuzzy"]["scale" if name == "fuzzy_scale" else name])
+    if name in _ESTIMATOR_KEYS:
+        value = gains["estimator"][name]
+        return float(value[0] if isinstance(value, list) else value)
     value = gains[name]
     return float(value[0] if isinstance(value, list) else value)
 
@@ -156,6 +218,8 @@ def apply_parameters(base: Mapping[str, Any], params: Mapping[str, float]) -> di
         value = float(value)
         if name in ("fuzzy_scale", "e_range", "de_range"):
             gains["fuzzy"]["scale" if name == "fuzzy_scale" else name] = value
+        elif name in _ESTIMATOR_KEYS:
+            gains.setdefault("estimator", {})[name] = value
         elif name.endswith("_xy") and isinstance(gains.get(name[:-3]), list):
             key = name[:-3]
             gains[key] = [value, value, gains[key][2]]
@@ -169,13 +233,25 @@ def apply_parameters(base: Mapping[str, Any], params: Mapping[str, float]) -> di
     return gains
 
 
+#: Search parameters that are options of the controller's estimator (``gains["estimator"][name]``).
+_ESTIMATOR_KEYS = tuple(name for name, _, _ in _ESTIMATOR)
+
+
 def _median(values: Sequence[Optional[float]], missing: float) -> float:
     return float(np.median([missing if v is None else float(v) for v in values]))
 
 
-def scenario_score(rows: Sequence[Mapping[str, Any]], scenario: str, duration: float) -> Tuple[float, dict]:
-    """One scenario's term of J from its runs' metric rows (see the module docstring)."""
-    x, y, theta, settling = PAPER_TABLE2[SCENARIO_CASE[scenario]]
+def scenario_score(
+    rows: Sequence[Mapping[str, Any]],
+    scenario: str,
+    duration: float,
+    contract: str = DEFAULT_CONTRACT,
+    max_chattering: Optional[float] = None,
+) -> Tuple[float, dict]:
+    """One scenario's term of J from its runs' metric rows (see the module docstring). The detail names each
+    constraint's excess (> 0: broken): ``peak_torque_excess`` (N·m), and where they apply
+    ``chattering_excess`` (N·m) and ``slip_excess``."""
+    x, y, theta, settling = table2_bounds(SCENARIO_CASE[scenario], contract)
     medians = [_median([r[f"max_error_{axis}"] for r in rows], math.inf) for axis in ("x", "y", "theta")]
     # afdsc.metrics' median: a run that never settles counts as +inf; a median that never settles counts as
     # settling at the end of the run
@@ -186,7 +262,22 @@ def scenario_score(rows: Sequence[Mapping[str, Any]], scenario: str, duration: f
     score = max(ratios) if all(math.isfinite(r) for r in ratios) else 1e3
     if peak >= 0.999 * TORQUE_LIMIT:
         score += 1.0
-    return min(score, 1e3), {"ratios": [round(r, 4) for r in ratios], "peak_torque_nm": round(peak, 3)}
+    detail: Dict[str, Any] = {"ratios": [round(r, 4) for r in ratios], "peak_torque_nm": round(peak, 3)}
+    excess = {"peak_torque_excess": peak - 0.999 * TORQUE_LIMIT}
+    if max_chattering is not None:
+        chattering = _median([r["chattering"] for r in rows], math.inf)
+        detail["chattering"] = round(chattering, 4)
+        excess["chattering_excess"] = chattering - max_chattering
+        if chattering > max_chattering:
+            score += 1.0 + min(chattering / max_chattering - 1.0, 100.0)
+    if contract == "v2" and scenario in DRY_SCENARIOS:
+        slip = _median([r["slip_fraction"] for r in rows], 1.0)
+        detail["slip_fraction"] = round(slip, 5)
+        excess["slip_excess"] = slip - V2_MAX_SLIP_FRACTION
+        if slip > V2_MAX_SLIP_FRACTION:
+            score += 1.0 + min(slip / V2_MAX_SLIP_FRACTION - 1.0, 100.0)
+    detail["excess"] = {k: round(v, 5) for k, v in excess.items()}
+    return min(score, 1e3), detail
 
 
 def _evaluate(batch: RunBatch) -> List[Dict[str, Any]]:
@@ -204,7 +295,7 @@ class _Evaluator:
     def __init__(self, config: TuneConfig, client, progress=None):
         self.config, self.client, self.progress = config, client, progress
 
-    def __call__(self, gains_list: Sequence[dict]) -> List[Tuple[float, dict, float]]:
+    def __call__(self, gains_list: Sequence[dict]) -> List[Tuple[float, dict, Dict[str, float]]]:
         config = self.config
         batches = [
             RunBatch(
@@ -215,6 +306,7 @@ class _Evaluator:
                 seeds=tuple(config.seeds),
                 duration=config.duration,
                 simulator=config.simulator,
+                contract=config.contract,
             )
             for gains in gains_list
             for scenario in config.scenarios
@@ -225,17 +317,22 @@ class _Evaluator:
             results = self.client.gather(self.client.map(_evaluate, batches, pure=False, retries=2))
         scored = []
         for i in range(len(gains_list)):
-            worst, detail, peak_excess = 0.0, {}, 0.0
+            worst, detail = 0.0, {}
+            excess: Dict[str, float] = {}
             for j, scenario in enumerate(config.scenarios):
                 rows = results[i * len(config.scenarios) + j]
                 if "error" in rows[0]:
                     score, info = 1e3, {"error": rows[0]["error"]}
                 else:
-                    score, info = scenario_score(rows, scenario, config.duration)
-                    peak_excess = max(peak_excess, info["peak_torque_nm"] - 0.999 * TORQUE_LIMIT)
+                    score, info = scenario_score(
+                        rows, scenario, config.duration, config.contract, config.chattering_bound
+                    )
+                    # a constraint is kept at <= 0; how far inside does not matter
+                    for name, value in info.pop("excess").items():
+                        excess[name] = max(excess.get(name, 0.0), value)
                 detail[scenario] = info
                 worst = max(worst, score)
-            scored.append((min(worst, 1e3), detail, peak_excess))
+            scored.append((min(worst, 1e3), detail, excess))
         if self.progress is not None:
             self.progress.update(len(gains_list))
         return scored
@@ -279,10 +376,11 @@ def _tune_tpe(config: TuneConfig, evaluate: _Evaluator, log):
     space = config.space
     # Optuna 5 takes constraints per trial (Trial.set_constraint); older releases through constraints_func.
     per_trial_constraints = hasattr(optuna.trial.Trial, "set_constraint")
+    names = constraint_names(config)
     sampler_options = (
         {}
         if per_trial_constraints
-        else {"constraints_func": lambda trial: [trial.user_attrs.get("peak_torque_excess", 0.0)]}
+        else {"constraints_func": lambda trial: [trial.user_attrs.get(name, 0.0) for name in names]}
     )
     sampler = optuna.samplers.TPESampler(
         seed=config.sampler_seed,
@@ -302,15 +400,28 @@ def _tune_tpe(config: TuneConfig, evaluate: _Evaluator, log):
             apply_parameters(base, {name: trial.suggest_float(name, low, high, log=True) for name, low, high in space})
             for trial in trials
         ]
-        for trial, gains, (score, detail, peak_excess) in zip(trials, gains_list, evaluate(gains_list)):
-            trial.set_user_attr("peak_torque_excess", float(peak_excess))
+        for trial, gains, (score, detail, excess) in zip(trials, gains_list, evaluate(gains_list)):
+            for name in names:
+                value = float(min(excess.get(name, 0.0), 1e3))
+                trial.set_user_attr(name, value)
+                if per_trial_constraints:
+                    trial.set_constraint(name, value)
             trial.set_user_attr("detail", detail)
-            if per_trial_constraints:
-                trial.set_constraint("peak_torque_excess", float(peak_excess))
             study.tell(trial, score)
             history.append(round(score, 4))
             best = _report(config, log, best, trial.number, score, gains, detail)
     return best, history
+
+
+def constraint_names(config: TuneConfig) -> List[str]:
+    """The constraints the search keeps (each ≤ 0 when kept): the torque limit, and where they apply the
+    chattering bound and v2's slip bound."""
+    names = ["peak_torque_excess"]
+    if config.chattering_bound is not None:
+        names.append("chattering_excess")
+    if config.contract == "v2" and any(s in DRY_SCENARIOS for s in config.scenarios):
+        names.append("slip_excess")
+    return names
 
 
 def _latin_hypercube(rng: np.random.Generator, n: int, dims: int) -> np.ndarray:
@@ -359,12 +470,28 @@ def _tune_lhs_local(config: TuneConfig, evaluate: _Evaluator, log):
     return best, history
 
 
+def read_output(path: str, config: TuneConfig) -> Dict[str, Any]:
+    """The tuned_gains.json-style file the result will merge into (a new one if none), checked to hold gains
+    of the run's contract: one file names one contract."""
+    doc: Dict[str, Any] = {"contract": config.contract, "variants": {}}
+    if os.path.exists(path):
+        try:
+            with open(path, encoding="utf-8") as handle:
+                doc = json.load(handle)
+        except (OSError, ValueError) as error:
+            raise ValueError(f"--out: cannot read {path} as a tuned-gains JSON file: {error}") from None
+    if doc.get("contract", config.contract) != config.contract:
+        raise ValueError(
+            f"--out: {path} holds gains tuned under contract {doc['contract']}, this run is {config.contract}; "
+            "write it to another file"
+        )
+    return doc
+
+
 def write_result(path: str, config: TuneConfig, entry: dict) -> None:
     """Merges the entry into a tuned_gains.json-style file (written atomically)."""
-    doc: Dict[str, Any] = {"contract": DEFAULT_CONTRACT, "variants": {}}
-    if os.path.exists(path):
-        with open(path, encoding="utf-8") as handle:
-            doc = json.load(handle)
+    doc = read_output(path, config)
+    entry = dict(entry, contract=config.contract)
     doc.setdefault("variants", {}).setdefault(config.variant, {})[config.controller] = entry
     doc.setdefault("procedures", {})[f"{config.variant}/{config.controller}"] = {
         "tool": "afdsc tune (Optuna TPE, ask/tell on Dask)",
@@ -378,6 +505,8 @@ def write_result(path: str, config: TuneConfig, entry: dict) -> None:
         "sampler": config.sampler,
         "sampler_seed": config.sampler_seed,
         "simulator": config.simulator,
+        "contract": config.contract,
+        "max_chattering_nm": config.chattering_bound,
         "command": command_of(config, path),
     }
     atomic_write(path, json.dumps(doc, indent=2) + "\n")
@@ -385,14 +514,19 @@ def write_result(path: str, config: TuneConfig, entry: dict) -> None:
 
 OBJECTIVE_TEXT = (
     "max over scenarios of (median max error / Table 2) and (median settling / Table 2), case A "
-    "for paper-a and slip, case B otherwise; +1 if the median peak |tau| in the window reaches 10 N m"
+    "for paper-a and slip, case B otherwise; +1 if the median peak |tau| in the window reaches 10 N m; "
+    "under a chattering bound +1 + relative excess if the median chattering exceeds it; under v2 settling "
+    "bounds 0.6 s (A) / 0.8 s (B) and +1 + relative excess if a dry scenario's median slip fraction exceeds 1 %"
 )
 
 
 def command_of(config: TuneConfig, path: str) -> str:
     seeds = ",".join(str(s) for s in config.seeds)
+    extra = "" if config.contract == DEFAULT_CONTRACT else f" --contract {config.contract}"
+    if config.max_chattering is not None:
+        extra += f" --max-chattering {config.max_chattering:g}"
     return (
-        f"afdsc tune --controller {config.controller} --variant {config.variant} --scenario "
+        f"afdsc tune --controller {config.controller} --variant {config.variant}{extra} --scenario "
         f"{' '.join(config.scenarios)} --budget {config.budget} --seeds {seeds} --duration {config.duration:g} "
         f"--parallel {config.parallel} --sampler {config.sampler} --sampler-seed {config.sampler_seed} --out {path}"
     )
