@@ -201,3 +201,21 @@ def test_table2_under_v2():
     assert not meets_table2(dict(medians, settling_time_s=0.7), "A", "v2")
     assert meets_table2(dict(medians, settling_time_s=0.7), "B", "v2")
     assert not meets_table2(dict(medians, settling_time_s=0.5), "A", "v1")
+
+
+def test_the_demos_robot_and_the_emulators_plant_follow_the_room_experiments_contract():
+    """afdsc demo's simulated robot and the board emulator's plant drive on v2's floor behind v2's lag; the
+    simulated robot's drive also waits its period, the emulator's delay is the serial link's own."""
+    from afdsc.contract import ROOM_EXPERIMENT_CONTRACT
+    from afdsc.experiment.robots import SimulatedRobot
+    from afdsc.link.emulator.process import single_robot_plant
+
+    assert ROOM_EXPERIMENT_CONTRACT == "v2"
+    robot = SimulatedRobot(30.0, (0.0, 0.0, 0.0), seed=0, ts=1e-3)
+    assert robot.contract == "v2" and robot.config == contract_plant("B", "v2")
+    emulated = single_robot_plant(30.0).config
+    assert emulated.traction.mu == 0.8 and emulated.actuator_lag == 0.002 and emulated.actuator_delay == 0
+    robot.send(np.array([3.0, 3.0]))
+    assert np.all(robot.plant.drive == 0.0)  # the command waits one period
+    robot.send(np.array([3.0, 3.0]))
+    assert np.all(robot.plant.drive > 0.0)

@@ -55,6 +55,10 @@ V2_FLOOR_MU = 0.8
 V2_WHEEL_INERTIA = 0.002
 V2_DRIVE_LOAD_FRACTION = 0.8
 
+#: The contract the room experiment's plants follow (``afdsc demo``'s simulated robot and the board emulator's
+#: plant): v2, so that the demo shows the controller a motor will take.
+ROOM_EXPERIMENT_CONTRACT = "v2"
+
 #: Which Table 2 case each scenario of the study is judged against.
 SCENARIO_CASE = {"paper-a": "A", "slip": "A", "paper-b": "B", "paper-b50": "B", "load-step": "B"}
 
@@ -128,6 +132,7 @@ __all__ = [
     "PAPER_TABLE2",
     "PAPER_TABLE3",
     "PLANT_SUBSTEP",
+    "ROOM_EXPERIMENT_CONTRACT",
     "SCENARIO_CASE",
     "SETTLE_RADIUS",
     "TORQUE_LIMIT",

@@ -8,12 +8,16 @@ from typing import Callable, Optional, Sequence, Tuple
 
 import numpy as np
 
+from afdsc.contract import ROOM_EXPERIMENT_CONTRACT
 from afdsc.experiment.loop import RobotState
 
 
 class SimulatedRobot:
     """The TRUE robot of the simulator behind the loop's source/sink: reads the pose of C with the
-    contract's noise and [v, ω] from 12000-tick encoders; ``send`` holds the torque over one period."""
+    contract's noise and [v, ω] from 12000-tick encoders (the wheels' own angles); ``send`` hands the command
+    to the plant for one period. Under ``contract`` v2 (the room experiment's,
+    :data:`afdsc.contract.ROOM_EXPERIMENT_CONTRACT`) the robot drives on the friction-limited floor and its
+    drive applies each command one period later through the 2 ms lag."""
 
     def __init__(
         self,
@@ -22,12 +26,14 @@ class SimulatedRobot:
         seed: int,
         ts: float,
         pose_noise: Tuple[float, float] = (0.5e-3, 0.5e-3),
+        contract: str = ROOM_EXPERIMENT_CONTRACT,
     ):
-        from afdsc.sim.plant import PHI_L, PHI_R, Plant, contract_v1
+        from afdsc.sim.plant import PHI_L, PHI_R, Plant, contract_plant
         from afdsc.sim.sensors import SensorConfig, Sensors
 
-        config = contract_v1("A").with_mass(mass)
+        config = contract_plant("A", contract).with_mass(mass)
         self.config = config
+        self.contract = contract
         self.plant = Plant(config, np.asarray(pose, float)[None, :])
         self.sensors = Sensors(
             SensorConfig(pose_noise_m=pose_noise[0], pose_noise_rad=pose_noise[1]),

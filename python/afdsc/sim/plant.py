@@ -261,7 +261,12 @@ class EmulatedPlant(Protocol):
 
 class SingleRobotPlant:
     """One true robot behind the :class:`EmulatedPlant` interface. The IMU's yaw rate carries a constant
-    bias and white noise drawn from a seeded generator (``imu_noise`` rad/s per reading)."""
+    bias and white noise drawn from a seeded generator (``imu_noise`` rad/s per reading).
+
+    ``contract="v2"`` puts the robot on v2's floor behind v2's drive lag (:func:`for_contract`) but without
+    the drive's one-period delay: the board steps its plant in pieces of any length between events, so a delay
+    counted in calls would mean nothing, and the command already arrives late by the serial link's own
+    transfer and the board's tick, which is the delay v2 models."""
 
     def __init__(
         self,
@@ -271,10 +276,15 @@ class SingleRobotPlant:
         imu_noise: float = 0.002,
         imu_bias: float = 0.001,
         accel_noise: float = 0.02,
+        contract: str = "v1",
     ):
         for name, value in (("imu_noise", imu_noise), ("accel_noise", accel_noise)):
             if not value >= 0:
                 raise ValueError(f"{name}: must be >= 0, got {value}")
+        config = for_contract(config, contract)
+        if config.actuator_delay:
+            config = replace(config, actuator_delay=0)
+        self.config = config
         self._plant = Plant(config, np.asarray(pose, dtype=float)[None, :])
         self._rng = np.random.default_rng(seed)
         self.imu_noise, self.imu_bias, self.accel_noise = imu_noise, imu_bias, accel_noise

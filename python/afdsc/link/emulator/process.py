@@ -96,8 +96,8 @@ class SharedTruth:
 
 
 def single_robot_plant(mass: float, pose: Sequence[float] = (0.0, 0.0, 0.0), seed: int = 0) -> SingleRobotPlant:
-    """Contract v1's true robot carrying ``mass`` (module level, so a spawned child can unpickle it)."""
-    return SingleRobotPlant(contract_v1("A").with_mass(mass), pose, seed=seed)
+    """The room experiment's true robot (contract v2) carrying ``mass`` (module level, so a child unpickles it)."""
+    return SingleRobotPlant(contract_v1("A").with_mass(mass), pose, seed=seed, contract="v2")
 
 
 def room_plant_factory(mass: float, pose: Sequence[float], seed: int) -> Callable[[], SingleRobotPlant]:
