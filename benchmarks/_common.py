@@ -30,6 +30,17 @@ def provenance() -> str:
     return f"commit {commit or 'unknown'}, {cpu}, Python {platform.python_version()}"
 
 
+def replace_marked(path: "str | Path", begin: str, end: str, text: str) -> None:
+    """Puts ``text`` between the markers ``begin`` and ``end`` of the file at ``path`` (each there once)."""
+    path = Path(path)
+    content = path.read_text(encoding="utf-8")
+    if content.count(begin) != 1 or content.count(end) != 1:
+        raise SystemExit(f"{path}: needs the markers {begin!r} and {end!r} once each")
+    head, rest = content.split(begin)
+    _, tail = rest.split(end)
+    path.write_text(f"{head}{begin}\n{text}\n{end}{tail}", encoding="utf-8")
+
+
 def table(headers: List[str], rows: List[List[str]]) -> str:
     lines = ["| " + " | ".join(headers) + " |", "|" + "|".join(" --- " for _ in headers) + "|"]
     lines += ["| " + " | ".join(r) + " |" for r in rows]

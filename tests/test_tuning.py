@@ -216,7 +216,7 @@ def test_every_controller_tunes_under_v2_from_its_v2_start(kind):
         tiny(controller=kind, variant="tuned-v2", contract="v2", budget=2, scenarios=("paper-a",), duration=0.8),
         log=lambda s: None,
     )
-    assert set(entry["gains"]) == set(presets.V2_START_GAINS[kind])
+    assert set(entry["gains"]) == set(presets.v2_start_gains(kind))
     assert {"chattering", "slip_fraction"} <= set(entry["detail"]["paper-a"])
 
 

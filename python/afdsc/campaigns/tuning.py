@@ -59,7 +59,7 @@ from afdsc.contract import (
     metric_window,
     table2_bounds,
 )
-from afdsc.control.presets import START_GAINS, V2_START_GAINS, controller_kwargs
+from afdsc.control.presets import START_GAINS, controller_kwargs, v2_start_gains
 from afdsc.sim.batch import RunBatch
 
 VARIANTS = ("tuned", "tuned-w1", "tuned-v2")
@@ -187,9 +187,9 @@ class TuneConfig:
 
 def start_gains(kind: str, variant: str, simulator: str = "contract-v1") -> dict:
     """The hand-set starting point; "tuned-w1" turns off the improvements (w_θ = 1, sgn, no feedforward);
-    "tuned-v2" starts from :data:`afdsc.control.presets.V2_START_GAINS`."""
+    "tuned-v2" starts from :func:`afdsc.control.presets.v2_start_gains`."""
     if variant == "tuned-v2":
-        return copy.deepcopy(V2_START_GAINS[kind])
+        return v2_start_gains(kind)
     gains = copy.deepcopy(START_GAINS[kind])
     if variant == "tuned-w1":
         gains.update(heading_weight=1.0, boundary_layer=0.0, feedforward=False)

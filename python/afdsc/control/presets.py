@@ -86,15 +86,37 @@ START_GAINS: Dict[str, dict] = {
 }
 
 
-#: Starting points of tuning under contract v2: AFDSC and DSC from the core's preset v2 (DSC with c3 at the
-#: fuzzy surface value); SMC and Kanayama from their v1 start with a first-order low-pass on the encoder
-#: velocity (``velocity_filter``, s), the smoothing a builder gives a law that has no estimator.
-V2_START_GAINS: Dict[str, dict] = {
-    "afdsc": _v2_explicit(),
-    "dsc": dict(_v2_explicit(), fuzzy=None, c3=[V2_SURFACE_C3] * 3),
-    "smc": dict(START_GAINS["smc"], velocity_filter=0.005),
+#: Hand-set v2 starts of the baselines, each the best of a few manual tries under v2 (seeds 100-102, 10 s,
+#: the tuner's objective J with the 0.3 N·m bound): SMC is its v1-tuned law with the reaching and
+#: proportional gains softened (k 3.5 → 0.5, K 143 → 30 and 2.9 → 3; J = 2.40, chattering 0.26); Kanayama is
+#: its v1 start (J = 3.53, chattering 0.22), its v1-tuned gains giving J = 7.6 even softened. Both with a
+#: 5 ms velocity filter. (Their v1-tuned gains as they are lose the wheels' grip under v2.)
+_V2_BASELINE_STARTS: Dict[str, dict] = {
+    "smc": {
+        "lam": [11.868183201806053, 11.868183201806053, 2.5006460494013094],
+        "k": [0.5, 0.5, 0.5],
+        "K": [30.0, 30.0, 3.0],
+        "boundary_layer": 0.05,
+        "heading_weight": 0.0005,
+        "velocity_filter": 0.005,
+    },
     "kanayama": dict(START_GAINS["kanayama"], velocity_filter=0.005),
 }
+
+
+def v2_start_gains(kind: str) -> dict:
+    """The starting point of tuning under contract v2: AFDSC the core's preset v2 (v1's tuned law gains with
+    a softer reaching law, wider universes and the estimator), DSC the same with c3 fixed at the fuzzy
+    surface value, SMC and Kanayama the hand-set starts above, with a first-order low-pass on the measured
+    velocity (``velocity_filter``), the smoothing a builder gives a law that has no estimator."""
+    if kind == "afdsc":
+        return _v2_explicit()
+    if kind == "dsc":
+        return dict(_v2_explicit(), fuzzy=None, c3=[V2_SURFACE_C3] * 3)
+    if kind in _V2_BASELINE_STARTS:
+        return copy.deepcopy(_V2_BASELINE_STARTS[kind])
+    raise ValueError(f"controller: expected one of {KINDS}, got {kind!r}")
+
 
 #: The gain set a contract's runs use unless told: v1's tuned sets; under v2 the shipped default for AFDSC
 #: and DSC (``afdsc.Controller()``, and the same with c3 fixed) and the v2-tuned sets of the baselines.
@@ -138,7 +160,7 @@ def gains_for(kind: str, variant: str) -> dict:
     if variant == "start":
         return START_GAINS[kind]
     if variant == "start-v2":
-        return V2_START_GAINS[kind]
+        return v2_start_gains(kind)
     if variant == "default":
         if kind not in DEFAULT_GAINS:
             raise ValueError(f"variant: 'default' is afdsc.Controller() (afdsc, dsc), not {kind!r}; use 'tuned-v2'")

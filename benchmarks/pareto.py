@@ -1,0 +1,233 @@
+"""Contract v2: every controller tuned under a sweep of chattering bounds, one procedure and one budget, then
+each bound's best gains judged on the evaluation seeds; per scenario, the Pareto front of the worst Table 2
+ratio against chattering, all four controllers on one figure.
+
+Run from the repository root (after ``maturin develop --release``):
+
+    python benchmarks/pareto.py                      # tunes what is missing, evaluates, draws, writes the docs
+    python benchmarks/pareto.py --retune             # tunes everything again (after a controller change)
+    python benchmarks/pareto.py --bounds 0.3 --kinds afdsc,dsc   # a part of it
+
+Tuning (``afdsc.campaigns.tuning``, the same as ``afdsc tune --contract v2 --max-chattering B``): variant
+``tuned-v2``, scenarios paper-a and paper-b50, seeds 100-102, 10 s runs, Optuna TPE seeded 0, rounds of 4
+trials on a LocalCluster, the same budget for every controller (default 80 trials). Each bound's result goes
+to ``benchmarks/results/pareto/tuned-B.json``; the run at v2's own bound (0.3 N·m) is also the stored
+``tuned-v2`` set, ``python/afdsc/control/tuned_gains_v2.json``. Evaluation: seeds 0-9, 20 s, under v2, through
+the campaign batch loop; ``benchmarks/results/pareto/evaluation.json``. Figures:
+``docs/figures/contract-v2/pareto-SCENARIO.png``; the table goes into docs/contract-v2.md between its markers.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import shutil
+import sys
+import time
+from pathlib import Path
+
+import _v2
+from _common import ROOT, provenance, replace_marked
+
+from afdsc.campaigns.cluster import ClusterOptions, close_client, dask_client
+from afdsc.campaigns.tuning import TuneConfig, tune, write_result
+from afdsc.contract import V2_MAX_CHATTERING
+from afdsc.control.presets import TUNED_GAINS_V2_PATH, gains_for
+
+KINDS = ("afdsc", "dsc", "smc", "kanayama")
+BOUNDS = (0.05, 0.1, 0.2, 0.3, 0.5, 1.0, 2.0)
+SCENARIOS = ("paper-a", "paper-b50")
+OUT = ROOT / "benchmarks" / "results" / "pareto"
+FIGURES = ROOT / "docs" / "figures" / "contract-v2"
+DOC = ROOT / "docs" / "contract-v2.md"
+BEGIN, END = "<!-- pareto-table: written by benchmarks/pareto.py -->", "<!-- /pareto-table -->"
+COLOURS = {"afdsc": "tab:blue", "dsc": "tab:orange", "smc": "tab:green", "kanayama": "tab:red"}
+
+
+def tuned_path(bound: float) -> Path:
+    return OUT / f"tuned-{bound:g}.json"
+
+
+def stored(bound: float, kind: str):
+    path = tuned_path(bound)
+    if not path.exists():
+        return None
+    return json.loads(path.read_text()).get("variants", {}).get("tuned-v2", {}).get(kind)
+
+
+def tune_missing(bounds, kinds, budget: int, retune: bool, workers: int) -> None:
+    todo = [(b, k) for b in bounds for k in kinds if retune or stored(b, k) is None]
+    if not todo:
+        return
+    client = dask_client(ClusterOptions(workers=workers))
+    try:
+        for bound, kind in todo:
+            config = TuneConfig(
+                controller=kind,
+                scenarios=SCENARIOS,
+                budget=budget,
+                variant="tuned-v2",
+                contract="v2",
+                max_chattering=bound,
+            )
+            began = time.perf_counter()
+            entry = tune(config, client, log=lambda s: None)
+            entry["wall_time_s"] = round(time.perf_counter() - began, 1)
+            path = tuned_path(bound)
+            if retune and path.exists() and stored(bound, kind) is not None:
+                doc = json.loads(path.read_text())
+                del doc["variants"]["tuned-v2"][kind]
+                path.write_text(json.dumps(doc, indent=2) + "\n")
+            write_result(os.path.relpath(path, ROOT), config, entry)
+            print(
+                f"bound {bound:g}: {kind} J = {entry['objective']:.4f} (trial {entry['best_trial']}), "
+                f"{entry['wall_time_s']:.0f} s",
+                flush=True,
+            )
+    finally:
+        close_client(client)
+
+
+def evaluate(bounds, kinds) -> dict:
+    """Each bound's best gains (and the shipped default) on seeds 0-9, 20 s, under v2."""
+    path = OUT / "evaluation.json"
+    doc = json.loads(path.read_text()) if path.exists() else {}
+    entries = [(f"{b:g}", k, stored(b, k)) for b in bounds for k in kinds]
+    entries += [("default", k, {"gains": gains_for(k, "default")}) for k in ("afdsc", "dsc")]
+    for bound, kind, entry in entries:
+        if entry is None:
+            continue
+        for scenario in SCENARIOS:
+            rows = _v2.run(kind, entry["gains"], scenario)
+            med = _v2.medians(rows)
+            doc.setdefault(bound, {}).setdefault(kind, {})[scenario] = {
+                "median": med,
+                "worst_ratio": _v2.worst_ratio(med, scenario),
+                "meets_v2": _v2.meets(med, scenario),
+                "gains": entry["gains"],
+            }
+    doc["provenance"] = provenance()
+    OUT.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(doc, indent=1) + "\n")
+    return doc
+
+
+def front(points):
+    """The non-dominated points (lower chattering and lower ratio both better), by chattering."""
+    out, best = [], float("inf")
+    for x, y in sorted(points):
+        if y < best:
+            out.append((x, y))
+            best = y
+    return out
+
+
+def draw(doc: dict) -> list:
+    from afdsc.common.figures import pyplot
+
+    plt = pyplot()
+    FIGURES.mkdir(parents=True, exist_ok=True)
+    written = []
+    bounds = sorted(float(b) for b in doc if b not in ("default", "provenance"))
+    for scenario in SCENARIOS:
+        fig, ax = plt.subplots(figsize=(6.4, 4.4))
+        for kind in KINDS:
+            pts = [
+                (doc[f"{b:g}"][kind][scenario]["median"]["chattering"], doc[f"{b:g}"][kind][scenario]["worst_ratio"])
+                for b in bounds
+                if kind in doc.get(f"{b:g}", {})
+            ]
+            if not pts:
+                continue
+            xs, ys = zip(*pts)
+            ax.plot(xs, ys, "o", color=COLOURS[kind], alpha=0.35, markersize=5)
+            fx, fy = zip(*front(pts))
+            ax.step(fx, fy, where="post", color=COLOURS[kind], label=kind, linewidth=1.8)
+            ax.plot(fx, fy, "o", color=COLOURS[kind], markersize=5)
+        default = doc.get("default", {}).get("afdsc", {}).get(scenario)
+        if default:
+            ax.plot(default["median"]["chattering"], default["worst_ratio"], "*", color="k", markersize=13)
+            ax.annotate(
+                "afdsc.Controller()",
+                (default["median"]["chattering"], default["worst_ratio"]),
+                xytext=(6, 6),
+                textcoords="offset points",
+                fontsize=8,
+            )
+        ax.axhline(1.0, color="0.4", linestyle="--", linewidth=1)
+        ax.axvline(V2_MAX_CHATTERING, color="0.4", linestyle=":", linewidth=1)
+        ax.set_xscale("log")
+        ax.set_yscale("log")
+        ax.set_xlabel("median chattering, mean |Δτ| of the command per 1 ms period (N·m)")
+        ax.set_ylabel("worst Table 2 ratio (max errors, settling; ≤ 1 meets)")
+        ax.set_title(f"contract v2 · {scenario} · seeds 0-9 · each controller tuned per bound", fontsize=9)
+        ax.legend(fontsize=8)
+        ax.grid(True, which="both", alpha=0.2)
+        path = FIGURES / f"pareto-{scenario}.png"
+        fig.tight_layout()
+        fig.savefig(path, dpi=120)
+        plt.close(fig)
+        written.append(path)
+    return written
+
+
+def markdown(doc: dict, budget: int) -> str:
+    bounds = sorted(float(b) for b in doc if b not in ("default", "provenance"))
+    lines = [
+        f"Contract v2, evaluation seeds 0-9 (medians), 20 s; tuned on seeds 100-102 with budget {budget} per "
+        f"controller and bound; {doc['provenance']}. Regenerate: `python benchmarks/pareto.py`.",
+        "Each cell: worst Table 2 ratio (v2 bounds; ≤ 1 meets) / median chattering N·m; **bold** meets Table 2 "
+        "under v2 (ratios, slip ≤ 1 %, chattering ≤ 0.3).",
+        "",
+        "| bound N·m | scenario | " + " | ".join(KINDS) + " |",
+        "| --- | --- | " + " | ".join("---" for _ in KINDS) + " |",
+    ]
+    for b in bounds + ["default"]:
+        key = b if b == "default" else f"{b:g}"
+        for scenario in SCENARIOS:
+            cells = []
+            for kind in KINDS:
+                cell = doc.get(key, {}).get(kind, {}).get(scenario)
+                if cell is None:
+                    cells.append("")
+                    continue
+                text = f"{cell['worst_ratio']:.3g} / {cell['median']['chattering']:.3f}"
+                cells.append(f"**{text}**" if cell["meets_v2"] else text)
+            label = "afdsc.Controller() (DSC: c3 = 45)" if key == "default" else key
+            lines.append(f"| {label} | {scenario} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--bounds", default=",".join(f"{b:g}" for b in BOUNDS))
+    parser.add_argument("--kinds", default=",".join(KINDS))
+    parser.add_argument("--budget", type=int, default=80, help="trials per controller and bound (default 80)")
+    parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--retune", action="store_true", help="tune again what is already stored")
+    parser.add_argument("--no-tune", action="store_true", help="evaluate and draw what is stored")
+    args = parser.parse_args(argv)
+    bounds = [float(b) for b in args.bounds.split(",")]
+    kinds = args.kinds.split(",")
+    OUT.mkdir(parents=True, exist_ok=True)
+    began = time.perf_counter()
+    if not args.no_tune:
+        tune_missing(bounds, kinds, args.budget, args.retune, args.workers)
+    print(f"tuning: {time.perf_counter() - began:.0f} s wall", flush=True)
+    if V2_MAX_CHATTERING in bounds and tuned_path(V2_MAX_CHATTERING).exists():
+        shutil.copyfile(tuned_path(V2_MAX_CHATTERING), TUNED_GAINS_V2_PATH)
+        print(f"stored the {V2_MAX_CHATTERING:g} N·m run as {os.path.relpath(TUNED_GAINS_V2_PATH, ROOT)}")
+    doc = evaluate(bounds, kinds)
+    for path in draw(doc):
+        print(f"figure: {os.path.relpath(path, ROOT)}")
+    text = markdown(doc, args.budget)
+    print(text)
+    if DOC.exists():
+        replace_marked(DOC, BEGIN, END, text)
+    print(f"total: {time.perf_counter() - began:.0f} s wall")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
