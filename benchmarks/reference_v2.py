@@ -37,10 +37,11 @@ from reference_v2.closed_loop import SCENARIOS, failed, run, verdict  # noqa: E4
 from reference_v2.plant import Plant, PlantParams  # noqa: E402
 
 CONTROLLERS = {
-    "default": {},  # afdsc.Controller(): the current default (preset "tuned")
+    "default": {},  # afdsc.Controller(): the current default (preset "v2")
     "paper": {"preset": "paper"},  # the paper's gains and printed law
     "paper-dsc": {"preset": "paper", "fuzzy": None, "c3": 30.0},  # the paper's fixed-gain baseline
-    "dsc": {"fuzzy": None, "c3": 30.0},  # the default's gains with the fuzzy system off
+    "dsc": {"fuzzy": None, "c3": 45.0},  # the default with the fuzzy system off, c3 at its surface value
+    "v1": {"preset": "v1"},  # the gains tuned under contract v1
 }
 
 COLUMNS = [

@@ -104,8 +104,8 @@ def robustness_maps(
         axes[0][0].set_ylabel(_label(y_param))
         fig.colorbar(mesh, ax=axes[0].tolist(), label="median max position error (mm)")
         fig.suptitle(
-            f"{sc}: max error over {_label(x_param)} × {_label(y_param)} (white: median max e_x, e_y, e_θ "
-            f"≤ Table 2 case {SCENARIO_CASE.get(sc, 'A')})",
+            f"{sc}{_contract(data, in_sc)}: max error over {_label(x_param)} × {_label(y_param)} (white: median "
+            f"max e_x, e_y, e_θ ≤ Table 2 case {SCENARIO_CASE.get(sc, 'A')})",
             fontsize=9,
         )
         path = Path(out_dir) / f"map-{sc}-{x_param.split('.')[-1]}-{y_param.split('.')[-1]}.png"
@@ -113,6 +113,12 @@ def robustness_maps(
         plt.close(fig)
         written.append(path)
     return written
+
+
+def _contract(data: Dict[str, np.ndarray], rows: np.ndarray) -> str:
+    """ " · contract vN" of the rows (each names its contract), or "" for files from before they did."""
+    names = sorted(set(data["contract"][rows])) if "contract" in data else []
+    return f" · contract {', '.join(names)}" if names else ""
 
 
 def _edges(values: np.ndarray) -> np.ndarray:
@@ -147,7 +153,7 @@ def error_distributions(results_path, out_dir) -> List[Path]:
             ax.set_title(f"max |e_{'θ' if axis == 'theta' else axis}| ({unit})", fontsize=9)
         axes[0].legend(fontsize=8)
         n = int(in_sc.sum())
-        fig.suptitle(f"{sc}: distribution over {n} runs (seeds × swept points)", fontsize=9)
+        fig.suptitle(f"{sc}{_contract(data, in_sc)}: distribution over {n} runs (seeds × swept points)", fontsize=9)
         fig.tight_layout()
         path = Path(out_dir) / f"distribution-{sc}.png"
         fig.savefig(path, dpi=110)
