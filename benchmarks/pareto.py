@@ -9,8 +9,11 @@ Run from the repository root (after ``maturin develop --release``):
     python benchmarks/pareto.py --bounds 0.3 --kinds afdsc,dsc   # a part of it
 
 Tuning (``afdsc.campaigns.tuning``, the same as ``afdsc tune --contract v2 --max-chattering B``): variant
-``tuned-v2``, scenarios paper-a and paper-b50, seeds 100-102, 10 s runs, Optuna TPE seeded 0, rounds of 4
-trials on a LocalCluster, the same budget for every controller (default 80 trials). Each bound's result goes
+``tuned-v2``, scenarios paper-a and paper-b50, seeds 100-102, 10 s runs, the ``lhs-local`` sampler seeded 0
+(the start point, a Latin hypercube over half the budget, then Gaussian steps around the best), rounds of 4
+trials on a LocalCluster, the same budget for every controller (default 80 trials). Not TPE: measured with it
+(same budget), AFDSC's and DSC's best at every bound from 0.05 to 1 N·m was their start point, trial 0, while
+the local steps improve on it (at 0.2 N·m: J 2.35 → 2.00). Each bound's result goes
 to ``benchmarks/results/pareto/tuned-B.json``; the run at v2's own bound (0.3 N·m) is also the stored
 ``tuned-v2`` set, ``python/afdsc/control/tuned_gains_v2.json``. Evaluation: seeds 0-9, 20 s, under v2, through
 the campaign batch loop; ``benchmarks/results/pareto/evaluation.json``. Figures:
@@ -56,7 +59,7 @@ def stored(bound: float, kind: str):
     return json.loads(path.read_text()).get("variants", {}).get("tuned-v2", {}).get(kind)
 
 
-def tune_missing(bounds, kinds, budget: int, retune: bool, workers: int) -> None:
+def tune_missing(bounds, kinds, budget: int, retune: bool, workers: int, sampler: str) -> None:
     todo = [(b, k) for b in bounds for k in kinds if retune or stored(b, k) is None]
     if not todo:
         return
@@ -70,6 +73,7 @@ def tune_missing(bounds, kinds, budget: int, retune: bool, workers: int) -> None
                 variant="tuned-v2",
                 contract="v2",
                 max_chattering=bound,
+                sampler=sampler,
             )
             began = time.perf_counter()
             entry = tune(config, client, log=lambda s: None)
@@ -176,7 +180,7 @@ def markdown(doc: dict, budget: int) -> str:
     bounds = sorted(float(b) for b in doc if b not in ("default", "provenance"))
     lines = [
         f"Contract v2, evaluation seeds 0-9 (medians), 20 s; tuned on seeds 100-102 with budget {budget} per "
-        f"controller and bound; {doc['provenance']}. Regenerate: `python benchmarks/pareto.py`.",
+        f"controller and bound (sampler lhs-local); {doc['provenance']}. Regenerate: `python benchmarks/pareto.py`.",
         "Each cell: worst Table 2 ratio (v2 bounds; ≤ 1 meets) / median chattering N·m; **bold** meets Table 2 "
         "under v2 (ratios, slip ≤ 1 %, chattering ≤ 0.3).",
         "",
@@ -206,6 +210,7 @@ def main(argv=None) -> int:
     parser.add_argument("--budget", type=int, default=80, help="trials per controller and bound (default 80)")
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--retune", action="store_true", help="tune again what is already stored")
+    parser.add_argument("--sampler", default="lhs-local", choices=("lhs-local", "tpe"))
     parser.add_argument("--no-tune", action="store_true", help="evaluate and draw what is stored")
     args = parser.parse_args(argv)
     bounds = [float(b) for b in args.bounds.split(",")]
@@ -213,7 +218,7 @@ def main(argv=None) -> int:
     OUT.mkdir(parents=True, exist_ok=True)
     began = time.perf_counter()
     if not args.no_tune:
-        tune_missing(bounds, kinds, args.budget, args.retune, args.workers)
+        tune_missing(bounds, kinds, args.budget, args.retune, args.workers, args.sampler)
     print(f"tuning: {time.perf_counter() - began:.0f} s wall", flush=True)
     if V2_MAX_CHATTERING in bounds and tuned_path(V2_MAX_CHATTERING).exists():
         shutil.copyfile(tuned_path(V2_MAX_CHATTERING), TUNED_GAINS_V2_PATH)

@@ -18,7 +18,8 @@ case A, 0.8 s for B), and two more constraints, each adding 1 plus its relative 
 (and given to TPE): the median chattering (mean |Δτ| of the command per period) at most ``--max-chattering``
 (default 0.3 N·m, v2's bound; a bound may be given under v1 too), and on the dry-floor scenarios the median
 slip fraction at most 1 %. The search spaces are the ``tuned-v2`` entries of :data:`SPACES`: AFDSC and DSC
-from the core's preset v2 (the law on the estimator's state; the estimator's pose gain tuned with the law's),
+from the core's preset v2 (the law on the estimator's state; the estimator's pose gain and assumed odometry
+noise tuned with the law's),
 SMC and Kanayama with a first-order low-pass on the measured velocity, its time constant tuned with the rest.
 
 Search (``--sampler``): the first trial is the controller's hand-set start point
@@ -95,10 +96,11 @@ _IMPROVED = [("heading_weight", 1e-4, 1), ("boundary_layer", 1e-4, 0.1)]
 _C3 = [("c3_xy", 1, 300), ("c3_theta", 1, 300)]
 
 
-#: Under v2: the v2 universes reach past v1's (preset v2 sits at e_range 0.1, de_range 0.5), the estimator's
-#: pose gain, the baselines' velocity filter.
+#: Under v2: the v2 universes reach past v1's (preset v2 sits at e_range 0.1, de_range 0.5); the estimator's
+#: pose gain and the odometry noise it assumes (which sets the velocity estimate's bandwidth: three times the
+#: preset's halves the default's chattering at the same J), as the baselines get their velocity filter.
 _FUZZY_V2 = [("fuzzy_scale", 0.1, 10), ("e_range", 0.002, 0.5), ("de_range", 0.01, 5)]
-_ESTIMATOR = [("pose_gain", 0.002, 0.2)]
+_ESTIMATOR = [("pose_gain", 0.002, 0.2), ("odometry_noise", 5e-6, 5e-4)]
 _VELOCITY_FILTER = [("velocity_filter", 1e-4, 0.05)]
 _SMC = [("lam_xy", 1, 100), ("lam_theta", 1, 100), ("k", 0.01, 5), ("K_xy", 1, 300), ("K_theta", 1, 300)]
 _KANAYAMA = [("kx", 0.5, 100), ("ky", 1, 2000), ("ktheta", 0.5, 200), ("kv", 1, 500), ("kw", 1, 500)]

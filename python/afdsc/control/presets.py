@@ -66,8 +66,9 @@ def _v2_explicit() -> dict:
     gains = {"preset": "v2", "feedforward": True, "fuzzy": dict(V2_FUZZY)}
     for key in ("c1", "lam", "c2", "filter_time", "heading_weight", "boundary_layer"):
         gains[key] = copy.deepcopy(config[key])
-    # the estimator's pose gain is tuned with the law's; its other options stay the preset's
-    gains["estimator"] = {"pose_gain": copy.deepcopy(config["estimator"]["pose_gain"])}
+    # the estimator's pose gain and assumed odometry noise are tuned with the law's; the rest stay the preset's
+    estimator = config["estimator"]
+    gains["estimator"] = {k: copy.deepcopy(estimator[k]) for k in ("pose_gain", "odometry_noise")}
     return gains
 
 
