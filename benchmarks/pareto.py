@@ -9,7 +9,7 @@ Run from the repository root (after ``maturin develop --release``):
     python benchmarks/pareto.py --bounds 0.3 --kinds afdsc,dsc   # a part of it
 
 Tuning (``afdsc.campaigns.tuning``, the same as ``afdsc tune --contract v2 --max-chattering B``): variant
-``tuned-v2``, scenarios paper-a and paper-b50, seeds 100-102, 10 s runs, the ``lhs-local`` sampler seeded 0
+``tuned-v2``, scenarios paper-a and paper-b50, seeds 100-105 (the slip bound on the worst of them), 10 s runs, the ``lhs-local`` sampler seeded 0
 (the start point, a Latin hypercube over half the budget, then Gaussian steps around the best), rounds of 4
 trials on a LocalCluster, the same budget for every controller (default 80 trials). Not TPE: measured with it
 (same budget), AFDSC's and DSC's best at every bound from 0.05 to 1 N·m was their start point, trial 0, while
@@ -179,7 +179,7 @@ def draw(doc: dict) -> list:
 def markdown(doc: dict, budget: int) -> str:
     bounds = sorted(float(b) for b in doc if b not in ("default", "provenance"))
     lines = [
-        f"Contract v2, evaluation seeds 0-9 (medians), 20 s; tuned on seeds 100-102 with budget {budget} per "
+        f"Contract v2, evaluation seeds 0-9 (medians), 20 s; tuned on seeds 100-105 with budget {budget} per "
         f"controller and bound (sampler lhs-local); {doc['provenance']}. Regenerate: `python benchmarks/pareto.py`.",
         "Each cell: worst Table 2 ratio (v2 bounds; ≤ 1 meets) / median chattering N·m; **bold** meets Table 2 "
         "under v2 (ratios, slip ≤ 1 %, chattering ≤ 0.3).",

@@ -194,6 +194,11 @@ def test_the_chattering_bound_and_v2s_slip_bound_are_constraints_of_the_objectiv
     assert score == pytest.approx(0.5 / 0.6 + 2.0) and detail["excess"]["chattering_excess"] == pytest.approx(0.3)
     score, detail = tuning.scenario_score([dict(row, slip_fraction=0.03)], "paper-a", 10.0, "v2", 0.3)
     assert score == pytest.approx(0.5 / 0.6 + 3.0) and detail["excess"]["slip_excess"] == pytest.approx(0.02)
+    # the slip bound holds on the worst seed: one seed in three spinning its wheels for good is not hidden
+    spun = [row, dict(row, slip_fraction=1.0), row]
+    assert tuning.scenario_score(spun, "paper-a", 10.0, "v2", 0.3)[1]["slip_fraction"] == 1.0
+    assert tiny(contract="v2", variant="tuned-v2", seeds=None).seeds == tuning.V2_TUNING_SEEDS
+    assert tiny(seeds=None).seeds == (100, 101, 102)
     # the wet band of `slip` forces sliding whatever the controller does: no slip bound there
     assert "slip_excess" not in tuning.scenario_score([dict(row, slip_fraction=0.3)], "slip", 10.0, "v2", 0.3)[1]
     config = tiny(contract="v2", variant="tuned-v2")

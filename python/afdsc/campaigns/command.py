@@ -81,7 +81,9 @@ def add_tune_arguments(parser) -> None:
         metavar="NM",
         help="bound on the median chattering, N·m per period (default under v2: 0.3; none under v1)",
     )
-    parser.add_argument("--seeds", default="100-102", help="tuning seeds (default 100-102, not the evaluation 0-9)")
+    parser.add_argument(
+        "--seeds", default=None, help="tuning seeds (default 100-102, under v2 100-105; never the evaluation 0-9)"
+    )
     parser.add_argument("--duration", type=float, default=10.0, help="simulated seconds per run (default 10)")
     parser.add_argument("--parallel", type=int, default=4, help="trials per round, evaluated in parallel (default 4)")
     parser.add_argument(
@@ -121,7 +123,7 @@ def run_tune_verb(args) -> int:
         scenarios=tuple(args.scenario),
         budget=args.budget,
         variant=variant,
-        seeds=parse_seeds(args.seeds, "--seeds"),
+        seeds=None if args.seeds is None else parse_seeds(args.seeds, "--seeds"),
         duration=args.duration,
         parallel=args.parallel,
         sampler_seed=args.sampler_seed,

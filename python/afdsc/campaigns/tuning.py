@@ -16,8 +16,8 @@ given to Optuna's TPE sampler as a constraint.
 **Contract v2** (``--contract v2``): the same objective on the v2 plant with v2's settling bounds (0.6 s for
 case A, 0.8 s for B), and two more constraints, each adding 1 plus its relative excess to a scenario's score
 (and given to TPE): the median chattering (mean |Δτ| of the command per period) at most ``--max-chattering``
-(default 0.3 N·m, v2's bound; a bound may be given under v1 too), and on the dry-floor scenarios the median
-slip fraction at most 1 %. The search spaces are the ``tuned-v2`` entries of :data:`SPACES`: AFDSC and DSC
+(default 0.3 N·m, v2's bound; a bound may be given under v1 too), and on the dry-floor scenarios the slip
+fraction of the worst tuning seed at most 1 %. Under v2 the tuning seeds are 100-105 by default. The search spaces are the ``tuned-v2`` entries of :data:`SPACES`: AFDSC and DSC
 from the core's preset v2 (the law on the estimator's state; the estimator's pose gain and assumed odometry
 noise tuned with the law's),
 SMC and Kanayama with a first-order low-pass on the measured velocity, its time constant tuned with the rest.
@@ -66,6 +66,10 @@ from afdsc.sim.batch import RunBatch
 VARIANTS = ("tuned", "tuned-w1", "tuned-v2")
 #: The contract each tuned variant is tuned under.
 VARIANT_CONTRACT = {"tuned": "v1", "tuned-w1": "v1", "tuned-v2": "v2"}
+#: Tuning seeds (never the evaluation seeds 0-9): v1's three, and under v2 six, since a v2 gain set can be
+#: bistable at the start (spinning its wheels for good on some seeds, not on others).
+V1_TUNING_SEEDS = (100, 101, 102)
+V2_TUNING_SEEDS = (100, 101, 102, 103, 104, 105)
 #: Scenarios on a uniform dry floor under v2, where the slip bound applies (the slip scenario's wet band forces
 #: sliding whatever the controller does).
 DRY_SCENARIOS = ("paper-a", "paper-b", "paper-b50", "load-step")
@@ -128,7 +132,8 @@ class TuneConfig:
     scenarios: Tuple[str, ...]
     budget: int
     variant: str = "tuned"
-    seeds: Tuple[int, ...] = (100, 101, 102)
+    #: Tuning seeds; None: 100-102 under v1 (the stored v1 gains' procedure), 100-105 under v2.
+    seeds: Optional[Tuple[int, ...]] = None
     duration: float = 10.0
     parallel: int = 4
     sampler_seed: int = 0
@@ -140,6 +145,8 @@ class TuneConfig:
 
     def __post_init__(self) -> None:
         check_contract(self.contract, "--contract")
+        if self.seeds is None:
+            object.__setattr__(self, "seeds", V2_TUNING_SEEDS if self.contract == "v2" else V1_TUNING_SEEDS)
         if VARIANT_CONTRACT.get(self.variant, self.contract) != self.contract:
             raise ValueError(
                 f"--variant: {self.variant!r} is tuned under contract {VARIANT_CONTRACT[self.variant]}, "
@@ -273,7 +280,10 @@ def scenario_score(
         if chattering > max_chattering:
             score += 1.0 + min(chattering / max_chattering - 1.0, 100.0)
     if contract == "v2" and scenario in DRY_SCENARIOS:
-        slip = _median([r["slip_fraction"] for r in rows], 1.0)
+        # the worst seed, not the median: a gain set that spins its wheels for good on one seed in six is one
+        # no builder would flash, and the median of a few seeds hides it (measured: a set whose median slip
+        # over seeds 100-102 was 0 slipped 100 % of the time on 7 of the seeds 0-9)
+        slip = max(1.0 if r["slip_fraction"] is None else float(r["slip_fraction"]) for r in rows)
         detail["slip_fraction"] = round(slip, 5)
         excess["slip_excess"] = slip - V2_MAX_SLIP_FRACTION
         if slip > V2_MAX_SLIP_FRACTION:
@@ -518,7 +528,7 @@ OBJECTIVE_TEXT = (
     "max over scenarios of (median max error / Table 2) and (median settling / Table 2), case A "
     "for paper-a and slip, case B otherwise; +1 if the median peak |tau| in the window reaches 10 N m; "
     "under a chattering bound +1 + relative excess if the median chattering exceeds it; under v2 settling "
-    "bounds 0.6 s (A) / 0.8 s (B) and +1 + relative excess if a dry scenario's median slip fraction exceeds 1 %"
+    "bounds 0.6 s (A) / 0.8 s (B) and +1 + relative excess if a dry scenario's worst-seed slip fraction exceeds 1 %"
 )
 
 
