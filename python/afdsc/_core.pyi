@@ -76,9 +76,9 @@ _Section = Union[bool, Mapping[str, object], None]
 class Controller:
     """AFDSC for one robot (docs/spec.md, section 2); fuzzy=None gives fixed-gain DSC.
 
-    preset: "tuned" (the default: AFDSC-W tuned for contract v1), "v1" (the same gains), "v2" (AFDSC for
-    contract v2: the law on the estimator's state with the disturbance cancelled) or "paper" (the paper's
-    gains and printed law); every other keyword overrides the preset's value.
+    preset: "v2" (the default: AFDSC for contract v2, the law on the estimator's state with the disturbance
+    cancelled), "v1" or "tuned" (AFDSC-W tuned for contract v1) or "paper" (the paper's gains and printed
+    law); every other keyword overrides the preset's value.
 
     estimator options: drive_delay, drive_lag, odometry_noise, accel_noise, disturbance_noise, pose_gain,
     slip_gain, slip_threshold, pose_accel_noise, compensate, engage_radius. adaptation options: rate, highpass, bounds. traction options: mu,
