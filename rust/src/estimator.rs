@@ -113,8 +113,11 @@ impl Default for EstimatorConfig {
         Self {
             drive_delay: 1,
             drive_lag: 0.002,
-            // 3× the quantisation of 12000-tick encoders on r = 0.06 m wheels
-            odometry_noise: 1.92e-5,
+            // about 6× the quantisation of 12000-tick encoders on r = 0.06 m wheels. Measured under v2
+            // (seeds 0–9): 1.92e-5 (3×) chattered 0.42 N·m per period in the room experiment against 0.25
+            // here, and 0.225 / 0.276 on paper-a / paper-b50 against 0.157 / 0.188, errors unchanged; the
+            // loop loses paper-a between 8e-5 (holds) and 1e-4 (diverges), so this keeps a 2× margin.
+            odometry_noise: 4e-5,
             accel_noise: [2.0, 6.0],
             disturbance_noise: [100.0, 6.0],
             pose_gain: [0.02, 0.02, 0.02],
