@@ -11,25 +11,13 @@ from typing import Dict, List, Mapping, Optional, Sequence, Tuple
 import numpy as np
 
 from afdsc.contract import SCENARIO_CASE, table2_bounds
-from afdsc.sim.batch import RunBatch
+from afdsc.sim.batch import METRIC_COLUMNS, RunBatch
 from afdsc.sim.batch_loop import run_batch
 
 #: The evaluation seeds of every published figure (tuning uses 100-102).
 EVAL_SEEDS = tuple(range(10))
-METRICS = (
-    "max_error_x",
-    "max_error_y",
-    "max_error_theta",
-    "rms_error_x",
-    "rms_error_y",
-    "rms_error_theta",
-    "settling_time_s",
-    "peak_torque_nm",
-    "effort",
-    "chattering",
-    "torque_hf_rms_nm",
-    "slip_fraction",
-)
+#: The metrics the scripts take medians of: every metric column of a campaign row but the divergence flag.
+METRICS = tuple(name for name in METRIC_COLUMNS if name != "diverged")
 
 
 def run(

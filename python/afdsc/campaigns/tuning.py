@@ -80,6 +80,7 @@ DRY_SCENARIOS = ("paper-a", "paper-b", "paper-b50", "load-step")
 #: the budget, then Gaussian steps in log space around the best, σ 0.5 → 0.05), which reproduces
 #: python/afdsc/control/tuned_gains.json given its budget (80), seeds (100-102), duration (10 s) and seed 0.
 SAMPLERS = ("tpe", "lhs-local")
+SEARCH_NAMES = {"tpe": "Optuna TPE", "lhs-local": "Latin hypercube, then local Gaussian steps"}
 
 
 _CORE_LAW = [
@@ -430,7 +431,7 @@ def write_result(path: str, config: TuneConfig, entry: dict) -> None:
     entry = dict(entry, contract=config.contract)
     doc.setdefault("variants", {}).setdefault(config.variant, {})[config.controller] = entry
     doc.setdefault("procedures", {})[f"{config.variant}/{config.controller}"] = {
-        "tool": "afdsc tune (Optuna TPE, ask/tell on Dask)",
+        "tool": f"afdsc tune ({SEARCH_NAMES[config.sampler]}, rounds of trials on Dask)",
         "objective": OBJECTIVE_TEXT,
         "scenarios": list(config.scenarios),
         "seeds": list(config.seeds),

@@ -419,7 +419,10 @@ def run_simulated(
         log.occupancy_grid(log_t0, room.known.data, room.resolution, room.origin, topic="/map")
     robot = SimulatedRobot(config.mass, room.start, config.seed, config.ts, config.pose_noise)
     stats = FixedRateLoop(robot, robot, mission, LoopConfig(rate_hz=config.rate_hz, realtime=False)).run()
-    return mission.record(stats, "simulator pose of C + contract v1 noise (σ 0.5 mm, 0.5 mrad)")
+    noise = f"σ {config.pose_noise[0] * 1e3:g} mm, {config.pose_noise[1] * 1e3:g} mrad"
+    return mission.record(
+        stats, f"simulator pose of C + pose noise ({noise}); contract {robot.contract} floor and drive"
+    )
 
 
 def run_serial(

@@ -77,7 +77,7 @@ class RobotLink:
         if config is not None and not isinstance(config, LinkConfig):
             checks.fail("config", f"must be a LinkConfig, got {type(config).__name__}")
         if on_frame is not None and not callable(on_frame):
-            raise ValueError("on_frame must be callable")
+            checks.fail("on_frame", f"must be callable, got {type(on_frame).__name__}")
         self.url = url
         self.config = config or LinkConfig()
         self.on_frame = on_frame

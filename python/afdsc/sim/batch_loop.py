@@ -45,7 +45,7 @@ SLIP_WHEEL_INERTIA = 0.002
 
 
 def plant_for(base: PlantConfig, overrides: Mapping[str, float]) -> PlantConfig:
-    """The scenario's plant with a campaign point's overrides (names of montecarlo.PLANT_PARAMETERS)."""
+    """The scenario's plant with a campaign point's overrides (names of :data:`afdsc.sim.batch.PLANT_PARAMETERS`)."""
     config = base
     if "mass" in overrides:
         config = replace(config, mass=float(overrides["mass"]))

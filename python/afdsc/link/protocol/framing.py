@@ -77,7 +77,7 @@ def _codec(version: int) -> Tuple[Callable[[bytes], int], int]:
 def encode_raw(message: Message, seq: int, version: int = PROTOCOL_VERSION) -> bytes:
     """The unstuffed frame: header + payload + CRC (what the CRC and the COBS step see)."""
     if type(message) not in MESSAGE_CLASSES.values():
-        raise ValueError(f"message must be one of the protocol's message classes, got {type(message).__name__}")
+        raise ValueError(f"message: must be one of the protocol's message classes, got {type(message).__name__}")
     _check_int("seq", seq, 0, SEQ_MODULO - 1)
     version = _check_version(version)
     payload = message.pack() if version == PROTOCOL_VERSION else legacy.pack(message)
