@@ -207,3 +207,11 @@ def controller_from_json(kwargs: Mapping[str, Any], **extra):
 
     # Controller takes the fuzzy gain as a mapping of FuzzyGain's arguments, so the JSON goes straight in
     return afdsc.Controller(**{**kwargs, **extra})
+
+
+def wheel_grip_torque(robot) -> float:
+    """μ N_w r: the torque a driven wheel of a nominal ``afdsc.Robot`` transmits before it slides, with
+    the core's traction model (μ, the driven wheels' share of the weight, g)."""
+    traction = afdsc.Controller(traction=True).config["traction"]
+    load = traction["load_fraction"] / 2 * robot.mass * traction["gravity"]
+    return traction["mu"] * load * robot.wheel_radius

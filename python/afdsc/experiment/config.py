@@ -36,7 +36,14 @@ class MissionConfig:
     ``switch_interval``: ``sys.setswitchinterval`` while the loop runs (None: Python's 5 ms, which showed
     as 5–7 ms loop stalls whenever another thread of the process ran Python at the wrong moment);
     ``realtime_priority``: SCHED_FIFO priority (1–99) of the loop's and the link reader's threads while the
-    loop runs (needs root or CAP_SYS_NICE; refused: a warning, and the run goes on without)."""
+    loop runs (needs root or CAP_SYS_NICE; refused: a warning, and the run goes on without).
+
+    ``grip_utilisation``: the wheel torque the controller may command is this share of what a driven wheel of
+    the nominal robot transmits on the design floor (μ N_w r of the controller's traction model: 1.88 N·m at
+    10 kg, μ 0.8), not the drive's 10 N·m. The route never needs more (its peak is about 1.5 N·m), and a
+    catch-up after a host stall that asks for more only spins the wheel: measured over both emulators under
+    contract v2, without the cap 2–4 runs in 6 fell into a ±10 N·m limit cycle on a spinning wheel (one missed
+    the goal by 11 cm, its odometry fooled by the spin); with it none did. None: the drive's limit."""
 
     case: str = "A"
     seed: int = 0
@@ -62,6 +69,7 @@ class MissionConfig:
     switch_interval: Optional[float] = 1e-3
     sensing_worker: str = "process"
     realtime_priority: Optional[int] = None
+    grip_utilisation: Optional[float] = 0.95
 
     def __post_init__(self) -> None:
         if self.case not in CASE_MASS:
@@ -89,6 +97,8 @@ class MissionConfig:
         if self.switch_interval is not None and not (0 < self.switch_interval <= 0.1):
             raise ValueError(f"switch_interval: must be in (0, 0.1] s or None, got {self.switch_interval!r}")
         check_priority("realtime_priority", self.realtime_priority)
+        if self.grip_utilisation is not None and not (0 < self.grip_utilisation <= 1):
+            raise ValueError(f"grip_utilisation: must be in (0, 1] or None, got {self.grip_utilisation!r}")
         checks.check_int("log_every", self.log_every, 1)
 
     @property

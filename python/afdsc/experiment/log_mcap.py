@@ -384,3 +384,10 @@ class DeferredLog:
         calls, self._calls = self._calls, []
         for name, args, kwargs in calls:
             getattr(self.log, name)(*args, **kwargs)
+
+
+def decimate_path(poses: np.ndarray, spacing: float = 0.05) -> np.ndarray:
+    """Path poses about ``spacing`` apart (a Path message per 1 ms sample would be needlessly large)."""
+    s = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(poses[:, :2], axis=0).T))])
+    marks = np.searchsorted(s, np.arange(0.0, s[-1], spacing))
+    return poses[np.unique(np.r_[marks, len(poses) - 1])]

@@ -38,9 +38,10 @@ import numpy as np
 
 import afdsc
 from afdsc.common.realtime import fifo, switch_interval
+from afdsc.control.presets import wheel_grip_torque
 from afdsc.experiment.config import MissionConfig
 from afdsc.experiment.live import tee
-from afdsc.experiment.log_mcap import DeferredLog, McapLog
+from afdsc.experiment.log_mcap import DeferredLog, McapLog, decimate_path
 from afdsc.experiment.loop import DeadlineStats, FixedRateLoop, LoopConfig, RobotState
 from afdsc.experiment.odometry import Odometry, OdometryConfig, OdometrySource
 from afdsc.experiment.record import RunRecord, footprint_clearance, leaves_route_time
@@ -133,7 +134,9 @@ class MissionRun:
         self.track.append("plan", reference)
         self.planned = np.column_stack([reference.x, reference.y])
         if self.log is not None:
-            self.log.path(self.log_t0, _decimate(np.column_stack([reference.x, reference.y, reference.theta])), "/plan")
+            self.log.path(
+                self.log_t0, decimate_path(np.column_stack([reference.x, reference.y, reference.theta])), "/plan"
+            )
 
     # -- work off the control thread -----------------------------------------------------------------
     # Sensing (ray casting, costmap inflation) and planning take milliseconds: in real time they run on a
@@ -239,7 +242,7 @@ class MissionRun:
         if self.log is not None:
             self.log.path(
                 self.log_t0 + self.blocked_t[-1],
-                _decimate(np.column_stack([reference.x, reference.y, reference.theta])),
+                decimate_path(np.column_stack([reference.x, reference.y, reference.theta])),
                 "/replan",
             )
 
@@ -389,17 +392,15 @@ class _Done:
         return self.value
 
 
-def _decimate(poses: np.ndarray, spacing: float = 0.05) -> np.ndarray:
-    """Path poses about ``spacing`` apart (a Path message per 1 ms sample would be needlessly large)."""
-    s = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(poses[:, :2], axis=0).T))])
-    marks = np.searchsorted(s, np.arange(0.0, s[-1], spacing))
-    return poses[np.unique(np.r_[marks, len(poses) - 1])]
-
-
 def _controller(config: MissionConfig):
-    """``Controller()`` defaults, at the run's control period."""
-    controller = afdsc.Controller()
-    return controller if abs(controller.config["ts"] - config.ts) <= 1e-12 else afdsc.Controller(ts=config.ts)
+    """``Controller()`` defaults at the run's control period, its torque capped at ``grip_utilisation`` of the
+    nominal robot's wheel grip (see :class:`MissionConfig`)."""
+    options = {}
+    if abs(afdsc.Controller().config["ts"] - config.ts) > 1e-12:
+        options["ts"] = config.ts
+    if config.grip_utilisation is not None:
+        options["torque_limit"] = config.grip_utilisation * wheel_grip_torque(afdsc.Controller().robot)
+    return afdsc.Controller(**options)
 
 
 def run_simulated(
