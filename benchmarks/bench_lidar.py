@@ -3,6 +3,7 @@ emulator's ray casting, and the 1 kHz loop's deadline misses with and without th
 
     python benchmarks/bench_lidar.py              # the micro figures (a few seconds)
     python benchmarks/bench_lidar.py --demo 3     # + 3 serial runs with both emulators, with and without --live
+    python benchmarks/bench_lidar.py --demo 3 --realtime-priority 10   # the same under SCHED_FIFO
 
 Prints medians of repeats; the demo comparison alternates the two modes so that a change of load hits both.
 """
@@ -40,6 +41,9 @@ def median_time(fn, repeats: int = 21) -> float:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--demo", type=int, default=0, help="serial runs per mode for the deadline comparison")
+    parser.add_argument(
+        "--realtime-priority", type=int, default=None, metavar="N", help="the demo runs' SCHED_FIFO priority"
+    )
     args = parser.parse_args()
     print(f"load average {os.getloadavg()[0]:.2f} {os.getloadavg()[1]:.2f} {os.getloadavg()[2]:.2f}")
     room = load_room()
@@ -84,8 +88,6 @@ def main() -> None:
     for t in np.linspace(-1.0, 0.2, 1200):
         history.record(t, (0.5, 2.0, 0.3))
     config = MissionConfig()
-    sensing = Sensing(config, room, config.limits(0.05))
-    marked = np.zeros(room.known.shape, bool)
     h_t, h_pose = history.arrays()
     path = np.zeros(0)
     from afdsc.experiment.scans import motion_corrected
@@ -97,28 +99,34 @@ def main() -> None:
             "ms",
         )
     )
-    seen = sensing.sense_scan(0.2, scan, h_t, h_pose, path, path, marked)["marked"]
+
+    def fresh(world):
+        # a Sensing keeps what it has marked: "newly in view" needs one that has seen nothing yet
+        return iter([Sensing(config, world, config.limits(0.05)) for _ in range(21)])
+
+    unseen = fresh(room)
     rows.append(
         (
             "scan → costmap, device path (placing, marking, costmap update), cartons newly in view",
-            median_time(lambda: sensing.sense_scan(0.2, scan, h_t, h_pose, path, path, marked)) * 1e3,
+            median_time(lambda: next(unseen).sense_scan(0.2, scan, h_t, h_pose, path, path)) * 1e3,
             "ms",
         )
     )
+    seen = Sensing(config, room, config.limits(0.05))
+    seen.sense_scan(0.2, scan, h_t, h_pose, path, path)
     rows.append(
         (
             "scan → costmap, device path, nothing new in the scan",
-            median_time(lambda: sensing.sense_scan(0.2, scan, h_t, h_pose, path, path, seen)) * 1e3,
+            median_time(lambda: seen.sense_scan(0.2, scan, h_t, h_pose, path, path)) * 1e3,
             "ms",
         )
     )
-    cartons = load_room()
-    probe = Sensing(config, cartons, config.limits(0.05))
+    probes = fresh(load_room())
     pose = np.array([0.2, 3.05, 0.0])  # facing the cartons, 1.7 m away
     rows.append(
         (
             "simulated lidar: sense (ray casting 360 beams + marking), cartons in view",
-            median_time(lambda: probe.sense(0.0, pose, path, path, marked), 9) * 1e3,
+            median_time(lambda: next(probes).sense(0.0, pose, path, path), 9) * 1e3,
             "ms",
         )
     )
@@ -129,17 +137,15 @@ def main() -> None:
         print(f"| {what} | {value:.2f} | {unit} |")
 
     if args.demo:
-        demo_comparison(args.demo)
+        demo_comparison(args.demo, args.realtime_priority)
 
 
-def subscriber(url: str, stop):
+def _subscribe(url: str, stop, count) -> None:
     """A Foxglove client (websockets, foxglove.sdk.v1) subscribing to every channel, counting messages."""
     import asyncio
     import json
 
     import websockets
-
-    counts = {"messages": 0}
 
     async def run():
         async with websockets.connect(url, subprotocols=["foxglove.sdk.v1"], max_size=None) as ws:
@@ -156,18 +162,27 @@ def subscriber(url: str, stop):
                         subscription = {"id": sid, "channelId": channel["id"]}
                         await ws.send(json.dumps({"op": "subscribe", "subscriptions": [subscription]}))
                 else:
-                    counts["messages"] += 1
+                    count.value += 1
 
-    import threading
-
-    thread = threading.Thread(target=lambda: asyncio.run(run()), daemon=True)
-    thread.start()
-    return thread, counts
+    asyncio.run(run())
 
 
-def demo_comparison(repeats: int) -> None:
-    import threading
+def subscriber(url: str, stop):
+    """The client in a process of its own, as the Foxglove app is (a client thread in the loop's process would
+    measure its own decoding, not the live view's cost). Returns (process, message count)."""
+    import multiprocessing
 
+    context = multiprocessing.get_context("spawn")
+    count = context.Value("q", 0)
+    process = context.Process(target=_subscribe, args=(url, stop, count), daemon=True)
+    process.start()
+    return process, count
+
+
+def demo_comparison(repeats: int, realtime_priority=None) -> None:
+    import multiprocessing
+
+    from afdsc.experiment.config import MissionConfig
     from afdsc.experiment.demo import run_demo
     from afdsc.experiment.live import LiveView
 
@@ -177,12 +192,20 @@ def demo_comparison(repeats: int) -> None:
     for k in range(repeats):
         for mode in modes if k % 2 == 0 else modes[::-1]:
             live = LiveView(port=0) if mode != modes[0] else None
-            stop = threading.Event()
+            stop = multiprocessing.get_context("spawn").Event()
             client = subscriber(live.url, stop) if live is not None else None
             try:
                 with tempfile.TemporaryDirectory() as out:
                     summary = run_demo(
-                        ["A"], 1, Path(out), serial="emulator", lidar="emulator", room=room, quiet=True, live=live
+                        ["A"],
+                        1,
+                        Path(out),
+                        serial="emulator",
+                        lidar="emulator",
+                        room=room,
+                        config=MissionConfig(realtime_priority=realtime_priority),
+                        quiet=True,
+                        live=live,
                     )
             finally:
                 stop.set()
@@ -193,8 +216,7 @@ def demo_comparison(repeats: int) -> None:
             run = summary["cases"]["A"]["runs"][0]
             if client is not None:
                 print(
-                    f"  client received {client[1]['messages']} messages; published {live.published}, "
-                    f"dropped {live.dropped}"
+                    f"  client received {client[1].value} messages; published {live.published}, dropped {live.dropped}"
                 )
             loop = run["loop"]
             results[mode].append(

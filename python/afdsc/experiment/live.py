@@ -4,13 +4,14 @@
 ``path``, ``odometry``, ``pose``, ``laser_scan``, ``transform``, ``wheel_torque``) and :class:`TeeLog` sends
 each call to both, so a run logs once. It is a sink (floor 1): plain arrays in, nothing of the package used.
 
-**The 1 kHz loop never waits for it.** A call copies its arrays and puts them on a bounded queue
-(``put_nowait``: a few µs); a full queue drops the message and counts it (``dropped``). A daemon thread
-builds the messages and hands them to the SDK, which sends them from its own (Rust) threads. That thread
-wakes every ``period`` (50 ms) and takes the whole queue at once, and builds no message for a channel that
-no client subscribes to (bar the map, costmap and paths, kept for late subscribers): each wake-up takes the
-GIL, and a thread that takes it hundreds of times a second costs the loop deadlines (measured in
-BENCHMARKS.md, "Lidar path").
+**The 1 kHz loop never waits for it, and shares no GIL with it.** The server, the message building and the
+publishing run in a child process (spawned). A call in the loop copies its arrays into a list (a few µs); every
+``period`` (50 ms) the list goes to the child as one batch on a bounded queue (``put_nowait``); what does not fit
+(more than ``queue_size`` messages pending, or a queue full of batches) is dropped and counted (``dropped``).
+The child builds no message for a channel that no client subscribes to (bar the map, costmap and paths, kept
+for late subscribers). With the publisher as a thread of the loop's process instead, its building of messages
+took the GIL often enough to double the loop's deadline misses while a client watched (BENCHMARKS.md, "Lidar
+path").
 
 **Schemas.** The SDK's own Foxglove schemas, which it encodes natively (the ROS 2 messages of run.mcap would
 be CDR-encoded in pure Python, tens of ms per costmap, in the loop's process): ``foxglove.Grid`` for the map
@@ -25,13 +26,10 @@ from __future__ import annotations
 
 import math
 import queue
-import threading
 import time
 from typing import Any, Callable, Dict, Optional, Sequence, Tuple
 
 import numpy as np
-
-_STOP = object()
 
 TORQUE_SCHEMA = {
     "type": "object",
@@ -60,7 +58,9 @@ _TOPICS = {
 
 
 class LiveView:
-    """A Foxglove WebSocket server fed from a bounded queue. ``port`` 0 picks a free port (``self.port``)."""
+    """A Foxglove WebSocket server in a child process, fed in batches. ``port`` 0 picks a free port
+    (``self.port``). ``published``, ``skipped`` (not built: nobody subscribed) and ``errors`` are the child's
+    counts, ``dropped`` the parent's."""
 
     def __init__(
         self,
@@ -71,54 +71,77 @@ class LiveView:
         name: str = "afdsc",
         period: float = 0.05,
     ):
+        import multiprocessing
+
         try:
-            import foxglove
+            import foxglove  # noqa: F401  (the child imports it again; fail here, in one line, if it is missing)
         except ImportError:
             raise RuntimeError("--live: needs the Foxglove SDK (pip install 'afdsc[live]', Python >= 3.10)") from None
-        self._fg = foxglove
-        self.context = foxglove.Context()
-        self._latched: Dict[str, Tuple[Any, int]] = {}  # topic → (message, log time): map, costmap, paths
-        try:
-            self.server = foxglove.start_server(
-                name=name, host=host, port=port, context=self.context, server_listener=_Latch(self)
-            )
-        except Exception as exc:  # the SDK raises its own error type for a port in use or a bad address
-            raise RuntimeError(f"--live: could not serve on {host}:{port}: {exc}") from None
-        self.host = host
-        self.port = self.server.port
+        context = multiprocessing.get_context("spawn")  # the parent runs threads: no fork
         self.epoch_ns = time.time_ns() if epoch_ns is None else int(epoch_ns)
+        self.host = host
         self.prefix = ""  # what McapLog users set per run; the live view keeps run.mcap's bare topics
-        self._queue: "queue.Queue[Any]" = queue.Queue(maxsize=queue_size)
-        self._channels: Dict[str, Any] = {}
-        # every channel of run.mcap's topics exists before any client connects: a channel created while a client
-        # is connecting can be advertised to it before the server has recorded the advertisement, and the
-        # client's subscription is then refused as "unknown channel" (seen under load)
-        for topic, kind in _TOPICS.items():
-            factory = (
-                (lambda name: foxglove.Channel(name, schema=TORQUE_SCHEMA, context=self.context))
-                if kind == "Channel"
-                else self._typed(kind)
-            )
-            self._channel(topic, factory)
-        self.dropped = 0
-        self.published = 0
-        self.errors = 0
-        self.skipped = 0  # messages not built: no client subscribed to their channel
         self.period = period
-        self._thread = threading.Thread(target=self._run, name="afdsc-live", daemon=True)
-        self._thread.start()
+        self.queue_size = int(queue_size)
+        self._batches = context.Queue(maxsize=64)
+        self._counts = context.Array("q", 3)  # published, skipped, errors
+        self._drained = context.Event()
+        ready = context.Queue()
+        self._process = context.Process(
+            target=_serve,
+            args=(self._batches, ready, self._counts, self._drained, host, port, self.epoch_ns, name),
+            name="afdsc-live",
+            daemon=True,
+        )
+        self._process.start()
+        try:
+            status, value = ready.get(timeout=60)
+        except queue.Empty:
+            self._process.kill()
+            raise RuntimeError(f"--live: the live view's process did not start on {host}:{port}") from None
+        if status != "ok":
+            self._process.join(5)
+            raise RuntimeError(f"--live: could not serve on {host}:{port}: {value}")
+        self.port = int(value)
+        self._pending: list = []
+        self._next_flush = time.monotonic() + period
+        self.dropped = 0
 
     @property
     def url(self) -> str:
         return f"ws://{self.host}:{self.port}"
 
-    # -- the sink's calls (the control thread): copy, enqueue, never block ----------------------------------
+    @property
+    def published(self) -> int:
+        return int(self._counts[0])
+
+    @property
+    def skipped(self) -> int:
+        return int(self._counts[1])
+
+    @property
+    def errors(self) -> int:
+        return int(self._counts[2])
+
+    # -- the sink's calls (the control thread): copy, collect, a batch every period, never block -----------
 
     def _put(self, kind: str, *args: Any) -> None:
-        try:
-            self._queue.put_nowait((kind, args))
-        except queue.Full:
+        if len(self._pending) >= self.queue_size:
             self.dropped += 1
+        else:
+            self._pending.append((kind, args))
+        if time.monotonic() >= self._next_flush:
+            self._flush()
+
+    def _flush(self) -> None:
+        self._next_flush = time.monotonic() + self.period
+        if not self._pending:
+            return
+        batch, self._pending = self._pending, []
+        try:
+            self._batches.put_nowait(batch)
+        except queue.Full:
+            self.dropped += len(batch)
 
     def occupancy_grid(self, t: float, data, resolution: float, origin: Sequence[float], topic: str = "/map") -> None:
         self._put("grid", t, np.array(data, dtype=np.int8), float(resolution), tuple(origin), topic)
@@ -152,29 +175,111 @@ class LiveView:
     def wheel_torque(self, t: float, torque, topic: str = "/wheel_torque") -> None:
         self._put("torque", t, (float(torque[0]), float(torque[1])), topic)
 
-    # -- the publisher thread ------------------------------------------------------------------------------
+    # -- lifecycle -----------------------------------------------------------------------------------------
 
-    def _run(self) -> None:
-        while True:
-            time.sleep(self.period)
-            batch = []
+    def drain(self, timeout: float = 5.0) -> bool:
+        """Send what is pending and wait until the child has published everything sent so far."""
+        self._flush()
+        self._drained.clear()
+        try:
+            self._batches.put(_DRAIN, timeout=timeout)
+        except queue.Full:
+            return False
+        return self._drained.wait(timeout)
+
+    def close(self) -> None:
+        """Publish what is pending, stop the child and its server. Idempotent."""
+        if self._process.is_alive():
+            self._flush()
             try:
-                while True:
-                    batch.append(self._queue.get_nowait())
-            except queue.Empty:
+                self._batches.put(_STOP, timeout=2.0)
+            except queue.Full:
                 pass
-            for item in batch:
-                if item is _STOP:
-                    return
-                kind, args = item
-                if kind not in _LATCHED and self._idle(args[-2] if kind == "scan" else args[-1]):
-                    self.skipped += 1
-                    continue
-                try:
-                    getattr(self, "_publish_" + kind)(*args)
-                    self.published += 1
-                except Exception:  # a bad message must not end the live view (nor reach the loop)
-                    self.errors += 1
+            self._process.join(timeout=5.0)
+            if self._process.is_alive():
+                self._process.kill()
+                self._process.join(timeout=5.0)
+
+    def __enter__(self) -> "LiveView":
+        return self
+
+    def __exit__(self, *exc: Any) -> None:
+        self.close()
+
+
+_DRAIN = "drain"
+
+
+def _serve(batches, ready, counts, drained, host: str, port: int, epoch_ns: int, name: str) -> None:
+    """The child process: the server, and each batch published as it comes."""
+    try:
+        publisher = _Publisher(host, port, epoch_ns, name)
+    except Exception as exc:  # the SDK raises its own error type for a port in use or a bad address
+        ready.put(("error", str(exc)))
+        return
+    ready.put(("ok", publisher.port))
+    try:
+        while True:
+            try:
+                batch = batches.get(timeout=0.05)
+            except queue.Empty:
+                batch = []  # nothing logged: still re-send what a new subscriber asked for
+            if batch == _STOP:
+                return
+            if batch == _DRAIN:
+                drained.set()
+                continue
+            publisher.publish(batch, counts)
+    finally:
+        publisher.stop()
+
+
+_STOP = "stop"
+
+
+class _Publisher:
+    """The server and its channels, in the child process: builds the SDK's messages and logs them."""
+
+    def __init__(self, host: str, port: int, epoch_ns: int, name: str):
+        import foxglove
+
+        self._fg = foxglove
+        self.context = foxglove.Context()
+        self.epoch_ns = epoch_ns
+        self._latched: Dict[str, Tuple[Any, int]] = {}  # topic → (message, log time): map, costmap, paths
+        self._relatch: list = []  # topics a client subscribed to since the last batch (the server's thread)
+        self.server = foxglove.start_server(
+            name=name, host=host, port=port, context=self.context, server_listener=_Latch(self)
+        )
+        self.port = self.server.port
+        self._channels: Dict[str, Any] = {}
+        # every channel of run.mcap's topics exists before any client connects: a channel created while a client
+        # is connecting can be advertised to it before the server has recorded the advertisement, and the
+        # client's subscription is then refused as "unknown channel" (seen under load)
+        for topic, kind in _TOPICS.items():
+            factory = (
+                (lambda name: foxglove.Channel(name, schema=TORQUE_SCHEMA, context=self.context))
+                if kind == "Channel"
+                else self._typed(kind)
+            )
+            self._channel(topic, factory)
+
+    def stop(self) -> None:
+        self.server.stop()
+
+    def publish(self, batch, counts) -> None:
+        relatch, self._relatch = self._relatch, []
+        for topic in relatch:
+            self._publish_relatch(topic)
+        for kind, args in batch:
+            if kind not in _LATCHED and self._idle(args[-2] if kind == "scan" else args[-1]):
+                counts[1] += 1
+                continue
+            try:
+                getattr(self, "_publish_" + kind)(*args)
+                counts[0] += 1
+            except Exception:  # a bad message must not end the live view (nor reach the loop)
+                counts[2] += 1
 
     def _idle(self, topic: str) -> bool:
         """Whether ``topic`` has a channel that no client subscribes to (a new topic is advertised first)."""
@@ -297,49 +402,19 @@ class LiveView:
             log_time=ns,
         )
 
-    # -- lifecycle -----------------------------------------------------------------------------------------
 
-    def drain(self, timeout: float = 5.0) -> bool:
-        """Wait until the queue is empty (what was logged has been handed to the server)."""
-        deadline = time.monotonic() + timeout
-        while not self._queue.empty():
-            if time.monotonic() > deadline:
-                return False
-            time.sleep(0.01)
-        time.sleep(2 * self.period)  # the batch taken last is being published
-        return True
-
-    def close(self) -> None:
-        """Stop the publisher thread (after what is queued) and the server. Idempotent."""
-        if self._thread.is_alive():
-            try:
-                self._queue.put(_STOP, timeout=2.0)
-            except queue.Full:
-                pass
-            self._thread.join(timeout=5.0)
-        if self.server is not None:
-            self.server.stop()
-            self.server = None
-
-    def __enter__(self) -> "LiveView":
-        return self
-
-    def __exit__(self, *exc: Any) -> None:
-        self.close()
-
-
-_LATCHED = ("grid", "path", "relatch")
+_LATCHED = ("grid", "path")
 
 
 class _Latch:
     """The server's listener: a client that subscribes to a map, costmap or path gets its latest message
     again (as a ROS 2 transient-local topic would), since those are published once or rarely."""
 
-    def __init__(self, view: LiveView):
-        self.view = view
+    def __init__(self, publisher: "_Publisher"):
+        self.publisher = publisher
 
     def on_subscribe(self, client: Any, channel: Any) -> None:
-        self.view._put("relatch", channel.topic)
+        self.publisher._relatch.append(channel.topic)
 
     def on_unsubscribe(self, client: Any, channel: Any) -> None:
         pass
