@@ -1,0 +1,319 @@
+//! The controller's configuration: the gains, the named presets (`paper`, `tuned`/`v1`, `v2`), the friction
+//! estimate, the traction bound, and their validation.
+
+use nalgebra::Vector2;
+
+use crate::bounds::require_range;
+use crate::error::{require_non_negative, require_positive, ParameterError};
+use crate::estimator::{AdaptationConfig, EstimatorConfig};
+use crate::fuzzy::{FuzzyGain, RulePreset, PAPER_OUTPUTS, PAPER_TABLE};
+use crate::model::RobotModel;
+
+/// What the law may ask of a tyre. A friction-limited floor bounds the *acceleration* a robot can get
+/// from its drive wheels, whatever its mass: wheel i's contact force is `F_i = m v̇/2 ± I ω̇/(2L)` and may
+/// not exceed `μ N_w = μ (load_fraction/2) m g`, so `|v̇ ± (I/(m L)) ω̇| ≤ load_fraction · μ g`. Each
+/// wheel's share of the law's desired acceleration is clipped to `utilisation` times that (the torque
+/// then follows from the model, mass error and disturbance included). A bound on torque from the nominal
+/// mass would starve a loaded robot; this one does not. Measured under v2 it does not pay yet: on this
+/// floor model a spinning wheel still transmits μN, so the bound only slows the start, and with a 5× mass
+/// error the clipped yaw demand winds the yaw observer up. μ starts at the floor the robot is built for and is
+/// adapted: while a wheel slips (the estimator's slip speed of either wheel above `slip_speed`) the grip
+/// estimate falls at `fall_rate`, and it recovers towards `mu` at `recovery_rate` otherwise, never below
+/// `mu_min`. Without the estimator the bound stays at `mu`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TractionLimit {
+    pub mu: f64,
+    /// Share of the estimated grip the command may use (< 1 leaves a margin for the lag and the model).
+    pub utilisation: f64,
+    /// Share of the weight on the two drive wheels.
+    pub load_fraction: f64,
+    pub gravity: f64,
+    /// A wheel whose estimated slip speed exceeds this (m/s) counts as slipping.
+    pub slip_speed: f64,
+    /// Relative fall of the grip estimate per second while a wheel slips.
+    pub fall_rate: f64,
+    /// Rate (1/s) at which the grip estimate returns to `mu` while no wheel slips.
+    pub recovery_rate: f64,
+    /// Lowest grip estimate.
+    pub mu_min: f64,
+}
+
+impl Default for TractionLimit {
+    /// Contract v2's dry floor (μ = 0.8, 80 % of the weight on the drive wheels), 80 % of it.
+    fn default() -> Self {
+        Self {
+            mu: 0.8,
+            utilisation: 0.8,
+            load_fraction: 0.8,
+            gravity: 9.81,
+            slip_speed: 0.05,
+            fall_rate: 20.0,
+            recovery_rate: 0.5,
+            mu_min: 0.1,
+        }
+    }
+}
+
+impl TractionLimit {
+    pub(super) fn validate(&self) -> Result<(), ParameterError> {
+        require_positive("traction_mu", self.mu)?;
+        require_positive("traction_utilisation", self.utilisation)?;
+        require_positive("traction_load_fraction", self.load_fraction)?;
+        if self.load_fraction > 1.0 {
+            return Err(ParameterError::new(
+                "traction_load_fraction",
+                format!("must be <= 1, got {}", self.load_fraction),
+            ));
+        }
+        require_positive("traction_gravity", self.gravity)?;
+        require_positive("traction_slip_speed", self.slip_speed)?;
+        require_non_negative("traction_fall_rate", self.fall_rate)?;
+        require_non_negative("traction_recovery_rate", self.recovery_rate)?;
+        require_positive("traction_mu_min", self.mu_min)?;
+        if self.mu_min > self.mu {
+            return Err(ParameterError::new(
+                "traction_mu_min",
+                format!("must be <= mu = {}, got {}", self.mu, self.mu_min),
+            ));
+        }
+        Ok(())
+    }
+
+    /// The largest |v̇ ± k ω̇| the command may ask for on grip `mu`, m/s².
+    pub(super) fn acceleration(&self, mu: f64) -> f64 {
+        self.utilisation * self.load_fraction * mu * self.gravity
+    }
+}
+
+/// Default fuzzy universes: an error of 5 cm (or 0.05 rad) and an error rate of 0.5 m/s (rad/s) reach
+/// the outer sets. Chosen so that the initial offset of contract v1 (5 cm, 0.05 rad) sits at the edge.
+pub const DEFAULT_ERROR_RANGE: f64 = 0.05;
+pub const DEFAULT_RATE_RANGE: f64 = 0.5;
+
+/// The controller's estimate F̂(v) of the friction in the reduced dynamics (zero in the paper):
+/// `F̂ = viscous ⊙ v + coulomb ⊙ tanh(v / smoothing)`, per component [v, ω].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FrictionEstimate {
+    pub viscous: [f64; 2],
+    pub coulomb: [f64; 2],
+    pub smoothing: f64,
+}
+
+impl Default for FrictionEstimate {
+    fn default() -> Self {
+        Self {
+            viscous: [0.0; 2],
+            coulomb: [0.0; 2],
+            smoothing: 0.01,
+        }
+    }
+}
+
+impl FrictionEstimate {
+    pub(super) fn force(&self, velocity: &Vector2<f64>) -> Vector2<f64> {
+        // tanh is the costliest call of a step; without a Coulomb estimate (the default) it adds ±0
+        Vector2::from_fn(|i, _| {
+            let viscous = self.viscous[i] * velocity[i];
+            if self.coulomb[i] == 0.0 {
+                viscous + 0.0
+            } else {
+                viscous + self.coulomb[i] * (velocity[i] / self.smoothing).tanh()
+            }
+        })
+    }
+}
+
+/// Everything that defines a controller; validated by [`Controller::new`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct ControllerConfig {
+    /// The nominal model the controller believes.
+    pub robot: RobotModel,
+    /// Control period Ts, s.
+    pub ts: f64,
+    /// c1 = diag(c1x, c1y, c1θ) of the virtual control.
+    pub c1: [f64; 3],
+    /// λ of the sliding surface S = λ e1 + H e2.
+    pub lam: [f64; 3],
+    /// Switching gain c2 of the reaching law.
+    pub c2: [f64; 3],
+    /// Time constant T of the first-order filter on the virtual control, s.
+    pub filter_time: f64,
+    /// One Sugeno system per axis (x, y, θ), or `None` for fixed `c3` (DSC).
+    pub fuzzy: Option<[FuzzyGain; 3]>,
+    /// Fixed reaching gain, used when `fuzzy` is `None`.
+    pub c3: [f64; 3],
+    /// Each wheel torque is saturated to ±torque_limit, N·m.
+    pub torque_limit: f64,
+    /// φ of the boundary layer sat(S/φ); 0 is the paper's sgn(S).
+    pub boundary_layer: f64,
+    /// w_θ of the weighted left inverses H⁺_W, G⁺_W; 1 is the paper's plain inverse.
+    pub heading_weight: f64,
+    pub friction: FrictionEstimate,
+    /// The state estimator; `None` feeds the raw measurements to the law (the paper's controller).
+    pub estimator: Option<EstimatorConfig>,
+    /// Adaptation of the nominal mass and inertia (needs the estimator); `None` keeps them.
+    pub adaptation: Option<AdaptationConfig>,
+    /// A torque bound from the design floor's grip; `None` asks the tyre for anything up to the limit.
+    pub traction: Option<TractionLimit>,
+}
+
+/// Named gain sets: `tuned` and `v1` (the same: tuned under contract v1), `v2` (the default) and `paper`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum GainPreset {
+    /// AFDSC-W, tuned under contract v1 (docs/simulation.md): weighted left inverses, a boundary layer,
+    /// the paper's rule table on narrower universes with outputs scaled by 1.175.
+    Tuned,
+    /// The paper's gains and printed law: c1 = λ = 10, c2 = 0.5, T = 5 ms, w_θ = 1, sgn(S).
+    Paper,
+    /// [`ControllerConfig::v2`]: AFDSC for contract v2.
+    V2,
+}
+
+impl GainPreset {
+    /// `v1` names the same gains as `tuned` (tuned under contract v1), so that `tuned` can later mean v2.
+    pub const NAMES: [&'static str; 4] = ["tuned", "v1", "v2", "paper"];
+
+    pub fn from_name(name: &str) -> Result<Self, ParameterError> {
+        match name {
+            "tuned" | "v1" => Ok(Self::Tuned),
+            "v2" => Ok(Self::V2),
+            "paper" => Ok(Self::Paper),
+            other => Err(ParameterError::new(
+                "preset",
+                format!(
+                    "unknown gain preset {other:?}; known presets: {}",
+                    Self::NAMES.join(", ")
+                ),
+            )),
+        }
+    }
+
+    pub fn config(self) -> ControllerConfig {
+        match self {
+            Self::Tuned => ControllerConfig::tuned(),
+            Self::Paper => ControllerConfig::paper(),
+            Self::V2 => ControllerConfig::v2(),
+        }
+    }
+}
+
+impl ControllerConfig {
+    /// The paper's gains: c1 = λ = 10, c2 = 0.5, T = 5 ms, fuzzy `paper` table, w_θ = 1.
+    pub fn paper() -> Self {
+        let gain = FuzzyGain::from_preset(RulePreset::Paper, DEFAULT_ERROR_RANGE, DEFAULT_RATE_RANGE)
+            .expect("default universes are positive");
+        Self {
+            robot: RobotModel::default(),
+            ts: 0.001,
+            c1: [10.0; 3],
+            lam: [10.0; 3],
+            c2: [0.5; 3],
+            filter_time: 0.005,
+            fuzzy: Some([gain.clone(), gain.clone(), gain]),
+            c3: [30.0; 3],
+            torque_limit: 10.0,
+            boundary_layer: 0.0,
+            heading_weight: 1.0,
+            friction: FrictionEstimate::default(),
+            estimator: None,
+            adaptation: None,
+            traction: None,
+        }
+    }
+
+    /// AFDSC-W as tuned by `benchmarks/tune.py` for contract v1's nominal robot, Ts = 1 ms, τ limit
+    /// 10 N·m; the figures are `python/afdsc/control/tuned_gains.json` (variant `tuned`, controller `afdsc`),
+    /// which a test keeps equal to these.
+    pub fn tuned() -> Self {
+        let scale = 1.1753336344737384;
+        let outputs = PAPER_OUTPUTS.map(|z| z * scale);
+        let gain = FuzzyGain::new(PAPER_TABLE, outputs, 0.024008528229022844, 0.025379783191254265)
+            .expect("tuned universes are positive");
+        Self {
+            c1: [12.331198622885504, 12.331198622885504, 30.20551133671017],
+            lam: [6.8709997964374905, 6.8709997964374905, 11.492131625148831],
+            c2: [2.3443269590466147; 3],
+            filter_time: 0.003338595535480031,
+            fuzzy: Some([gain.clone(), gain.clone(), gain]),
+            boundary_layer: 0.0022232673655788095,
+            heading_weight: 0.002594648868344424,
+            ..Self::paper()
+        }
+    }
+
+    /// AFDSC for contract v2 (spec section 6), chosen with `examples/v2_design.rs` under v2: the law on the
+    /// estimator's state, with the disturbance observer engaged once point C is within 1 cm of its
+    /// reference; a reaching law soft enough for a motor (c2 = 0.5 over a 1 cm boundary layer, an
+    /// effective 50 s⁻¹ near the surface against v1's 1050 s⁻¹); the paper's rule table with its outputs
+    /// scaled by 1.5 (c3 from 30 to 60, 45 on the surface) on universes of 0.1 m and 0.5 m/s, so that the
+    /// gain rises with a large error or rate. c1, λ, T and w_θ are v1's tuned ones. The mass adaptation and
+    /// the traction bound are off: measured under v2, the paper circle gives the adaptation no excitation
+    /// (see [`AdaptationConfig`]) and the bound winds the 50 kg case's yaw observer up (see their types).
+    pub fn v2() -> Self {
+        let outputs = PAPER_OUTPUTS.map(|z| z * 1.5);
+        let gain = FuzzyGain::new(PAPER_TABLE, outputs, 0.1, 0.5).expect("v2 universes are positive");
+        Self {
+            c2: [0.5; 3],
+            boundary_layer: 0.01,
+            fuzzy: Some([gain.clone(), gain.clone(), gain]),
+            estimator: Some(EstimatorConfig::default()),
+            adaptation: None,
+            traction: None,
+            ..Self::tuned()
+        }
+    }
+
+    /// Besides each value's sign, its magnitude: within [`crate::bounds`]'s reasoning, no gain or time
+    /// constant may make a finite measurement overflow the law's products (gains up to 1e6 s⁻¹, times
+    /// from 1 µs to 1000 s, torques up to 1e6 N·m).
+    pub(super) fn validate(&self) -> Result<(), ParameterError> {
+        self.robot.validate()?;
+        require_range("ts", self.ts, 1e-6, 10.0)?;
+        for (name, gains) in [("c1", &self.c1), ("lam", &self.lam), ("c2", &self.c2), ("c3", &self.c3)] {
+            for (axis, &g) in ["x", "y", "theta"].iter().zip(gains.iter()) {
+                let name = format!("{name}[{axis}]");
+                require_positive(&name, g)?;
+                require_range(&name, g, 0.0, 1e6)?;
+            }
+        }
+        require_range("filter_time", self.filter_time, 1e-6, 1e3)?;
+        require_positive("torque_limit", self.torque_limit)?;
+        require_range("torque_limit", self.torque_limit, 0.0, 1e6)?;
+        require_range("boundary_layer", self.boundary_layer, 0.0, 1e6)?;
+        require_positive("heading_weight", self.heading_weight)?;
+        require_range("heading_weight", self.heading_weight, 1e-9, 1e6)?;
+        for i in 0..2 {
+            require_range("friction_viscous", self.friction.viscous[i], 0.0, 1e6)?;
+            require_range("friction_coulomb", self.friction.coulomb[i], 0.0, 1e6)?;
+        }
+        require_range("friction_smoothing", self.friction.smoothing, 1e-9, 1e6)?;
+        if let Some(gains) = &self.fuzzy {
+            for gain in gains {
+                gain.validate()?;
+            }
+        }
+        if let Some(e) = &self.estimator {
+            e.validate()?;
+        }
+        if let Some(a) = &self.adaptation {
+            if self.estimator.is_none() {
+                return Err(ParameterError::new(
+                    "adaptation",
+                    "needs the estimator (it adapts on the estimated disturbance)",
+                ));
+            }
+            a.validate()?;
+        }
+        if let Some(t) = &self.traction {
+            t.validate()?;
+        }
+        Ok(())
+    }
+}
+
+impl Default for ControllerConfig {
+    /// [`ControllerConfig::v2`]; v1's gains stay as [`ControllerConfig::tuned`] (presets `tuned`, `v1`).
+    fn default() -> Self {
+        Self::v2()
+    }
+}
