@@ -218,31 +218,11 @@ class EmulatorProcess:
 
     def stop(self, timeout: float = 5.0) -> Optional[Dict[str, Any]]:
         """Stop the child in order (its counters come back in ``stats``), else terminate, else kill. Idempotent."""
-        process, conn = self._process, self._conn
-        if process is None:
+        if self._process is None:
             return self.stats
         try:
-            if process.is_alive():
-                try:
-                    conn.send("stop")
-                except (OSError, ValueError):
-                    pass
-                try:
-                    if conn.poll(timeout):  # also true on EOF: the child died, recv raises
-                        kind, value = conn.recv()
-                        if kind == "stopped":
-                            self.stats = value
-                except (EOFError, OSError):
-                    pass
-            process.join(timeout)
-            if process.is_alive():
-                process.terminate()
-                process.join(1.0)
-            if process.is_alive():
-                process.kill()
-                process.join()
+            self.stats = stop_child(self._process, self._conn, timeout) or self.stats
         finally:
-            conn.close()
             self._process = self._conn = None
         return self.stats
 
@@ -251,3 +231,32 @@ class EmulatorProcess:
 
     def __exit__(self, *exc: Any) -> None:
         self.stop()
+
+
+def stop_child(process, conn, timeout: float) -> Optional[Dict[str, Any]]:
+    """Stop an emulator's child process in order: ask it over ``conn`` (it answers with its counters, returned),
+    else terminate, else kill; ``conn`` is closed either way. None when the child sent no counters."""
+    stats = None
+    try:
+        if process.is_alive():
+            try:
+                conn.send("stop")
+            except (OSError, ValueError):
+                pass
+            try:
+                if conn.poll(timeout):  # also true on EOF: the child died, recv raises
+                    kind, value = conn.recv()
+                    if kind == "stopped":
+                        stats = value
+            except (EOFError, OSError, ValueError):
+                pass
+        process.join(timeout)
+        if process.is_alive():
+            process.terminate()
+            process.join(1.0)
+        if process.is_alive():
+            process.kill()
+            process.join()
+    finally:
+        conn.close()
+    return stats

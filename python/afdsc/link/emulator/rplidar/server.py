@@ -19,7 +19,7 @@ import time
 from typing import Any, Callable, Dict, Optional, Sequence
 
 from afdsc.link.emulator.ports import PtyPort
-from afdsc.link.emulator.process import SharedTruth
+from afdsc.link.emulator.process import SharedTruth, stop_child
 from afdsc.link.emulator.rplidar.device import A1M8Device, DeviceConfig, LidarFaults, World, fixed_pose
 
 
@@ -213,28 +213,11 @@ class RplidarEmulatorProcess:
         return self._process is not None and self._process.is_alive()
 
     def stop(self, timeout: float = 5.0) -> Optional[Dict[str, Any]]:
-        process, conn = self._process, self._conn
-        if process is None:
+        if self._process is None:
             return self.stats
         try:
-            if process.is_alive():
-                try:
-                    conn.send("stop")
-                    if conn.poll(timeout):
-                        kind, value = conn.recv()
-                        if kind == "stopped":
-                            self.stats = value
-                except (EOFError, OSError, ValueError):
-                    pass
-            process.join(timeout)
-            if process.is_alive():
-                process.terminate()
-                process.join(1.0)
-            if process.is_alive():
-                process.kill()
-                process.join()
+            self.stats = stop_child(self._process, self._conn, timeout) or self.stats
         finally:
-            conn.close()
             self._process = self._conn = None
         return self.stats
 
