@@ -14,10 +14,10 @@ import argparse
 import os
 import statistics
 import tempfile
-import time
 from pathlib import Path
 
 import numpy as np
+from _common import median_seconds
 
 from afdsc.experiment.config import MissionConfig
 from afdsc.experiment.room import load_room
@@ -28,14 +28,8 @@ from afdsc.link.emulator.rplidar.device import fixed_pose
 from afdsc.link.rplidar import protocol as proto
 from afdsc.link.rplidar.driver import LidarMount, Revolution, revolution_to_scan
 
-
-def median_time(fn, repeats: int = 21) -> float:
-    times = []
-    for _ in range(repeats):
-        began = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - began)
-    return statistics.median(times)
+#: repeats of each micro figure (a median is taken)
+REPEATS = 21
 
 
 def main() -> None:
@@ -61,7 +55,7 @@ def main() -> None:
         for k in range(1, 26):
             stream.extend(device.advance(start + k * 0.04))
 
-    emulate = median_time(emulate_one_second, 5)
+    emulate = median_seconds(emulate_one_second, 5)
     rows.append(("emulator: 1 s of samples (2000, 25 batches of ray casting)", emulate * 1e3, "ms per s"))
 
     # the host's decoder on those bytes, in 400-byte reads
@@ -73,7 +67,13 @@ def main() -> None:
         for i in range(0, len(data), 400):
             decoder.feed(data[i : i + 400])
 
-    rows.append(("driver: decode 2000 nodes (1 s of the A1) in 400-byte reads", median_time(decode) * 1e3, "ms per s"))
+    rows.append(
+        (
+            "driver: decode 2000 nodes (1 s of the A1) in 400-byte reads",
+            median_seconds(decode, REPEATS) * 1e3,
+            "ms per s",
+        )
+    )
 
     # a revolution as a scan, placed with the pose history, folded into the costmap
     decoder = proto.ResponseDecoder()
@@ -95,20 +95,20 @@ def main() -> None:
     rows.append(
         (
             f"motion correction of one revolution ({len(scan.ranges)} points)",
-            median_time(lambda: motion_corrected(scan, h_t, h_pose)) * 1e3,
+            median_seconds(lambda: motion_corrected(scan, h_t, h_pose), REPEATS) * 1e3,
             "ms",
         )
     )
 
     def fresh(world):
         # a Sensing keeps what it has marked: "newly in view" needs one that has seen nothing yet
-        return iter([Sensing(config, world, config.limits(0.05)) for _ in range(21)])
+        return iter([Sensing(config, world, config.limits(0.05)) for _ in range(REPEATS)])
 
     unseen = fresh(room)
     rows.append(
         (
             "scan → costmap, device path (placing, marking, costmap update), cartons newly in view",
-            median_time(lambda: next(unseen).sense_scan(0.2, scan, h_t, h_pose, path, path)) * 1e3,
+            median_seconds(lambda: next(unseen).sense_scan(0.2, scan, h_t, h_pose, path, path), REPEATS) * 1e3,
             "ms",
         )
     )
@@ -117,7 +117,7 @@ def main() -> None:
     rows.append(
         (
             "scan → costmap, device path, nothing new in the scan",
-            median_time(lambda: seen.sense_scan(0.2, scan, h_t, h_pose, path, path)) * 1e3,
+            median_seconds(lambda: seen.sense_scan(0.2, scan, h_t, h_pose, path, path), REPEATS) * 1e3,
             "ms",
         )
     )
@@ -126,7 +126,7 @@ def main() -> None:
     rows.append(
         (
             "simulated lidar: sense (ray casting 360 beams + marking), cartons in view",
-            median_time(lambda: next(probes).sense(0.0, pose, path, path), 9) * 1e3,
+            median_seconds(lambda: next(probes).sense(0.0, pose, path, path), 9) * 1e3,
             "ms",
         )
     )

@@ -11,10 +11,8 @@ Run: ``python benchmarks/speed.py`` (from the repository root, on an otherwise i
 
 from __future__ import annotations
 
-import statistics
-import time
-
 import numpy as np
+from _common import median_seconds
 
 from afdsc.control.baselines import make_tracker
 from afdsc.control.presets import START_GAINS
@@ -25,12 +23,7 @@ REPEATS = 3
 
 
 def median_time(fn, repeats=REPEATS):
-    times = []
-    for _ in range(repeats):
-        began = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - began)
-    return statistics.median(times)
+    return median_seconds(fn, repeats)
 
 
 def numpy_rk4_period(state, tau, config, substeps=10, ts=1e-3):
