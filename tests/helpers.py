@@ -8,6 +8,23 @@ import numpy as np
 
 A = 0.05  # point C offset of contract v1
 
+#: ``afdsc._core.Plant``'s keywords for contract v1's 10 kg robot, spelled out so that tests of the core alone do
+#: not go through the simulator's Python layer (``afdsc.sim.plant.PlantConfig().core_kwargs()`` is the same)
+CORE_PLANT = dict(
+    mass=10.0,
+    inertia=0.56,
+    wheel_radius=0.06,
+    half_track=0.3,
+    offset=0.05,
+    com_offset=0.05,
+    viscous=[0.5, 0.1],
+    rolling_resistance=0.015,
+    gravity=9.81,
+    coulomb_smoothing=0.01,
+    torque_limit=10.0,
+    wheel_inertia=0.0,
+)
+
 
 def circle_reference(t: float, offset: float = A):
     """Spec section 3: point C on the paper circle, heading of the reference robot; q_d, q̇_d, q̈_d."""

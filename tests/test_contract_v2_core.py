@@ -5,23 +5,9 @@ import math
 
 import numpy as np
 import pytest
+from helpers import CORE_PLANT as PLANT
 
 from afdsc import _core
-
-PLANT = dict(
-    mass=10.0,
-    inertia=0.56,
-    wheel_radius=0.06,
-    half_track=0.3,
-    offset=0.05,
-    com_offset=0.05,
-    viscous=[0.5, 0.1],
-    rolling_resistance=0.015,
-    gravity=9.81,
-    coulomb_smoothing=0.01,
-    torque_limit=10.0,
-    wheel_inertia=0.0,
-)
 
 
 def circle(samples):

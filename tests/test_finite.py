@@ -8,6 +8,7 @@ import re
 
 import numpy as np
 import pytest
+from helpers import CORE_PLANT as PLANT
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
@@ -21,21 +22,6 @@ VALUE = st.one_of(ORDINARY, ORDINARY, ORDINARY, EXTREME)
 REJECTION = re.compile(r"^\w+\[\d+(, \d+)?\]: (\|.+\| must be ≤ \S+ \S+, got \S+|.+ must be a finite number, got \S+)$")
 SETTINGS = settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 PRESETS = ["v2", "tuned", "paper"]
-
-PLANT = dict(
-    mass=10.0,
-    inertia=0.56,
-    wheel_radius=0.06,
-    half_track=0.3,
-    offset=0.05,
-    com_offset=0.05,
-    viscous=[0.5, 0.1],
-    rolling_resistance=0.015,
-    gravity=9.81,
-    coulomb_smoothing=0.01,
-    torque_limit=10.0,
-    wheel_inertia=0.0,
-)
 
 
 def vectors(k):

@@ -179,3 +179,11 @@ def test_only_mass_and_inertia_change_mid_run():
     assert plant.config.yaw_inertia == pytest.approx(1.68)
     with pytest.raises(ValueError, match="only mass"):
         plant.set_config(PlantConfig(mass=30.0, wheel_radius=0.1))
+
+
+def test_the_core_tests_plant_is_contract_v1s_robot():
+    from helpers import CORE_PLANT
+
+    from afdsc.sim.plant import PlantConfig
+
+    assert PlantConfig().core_kwargs() == CORE_PLANT
