@@ -229,6 +229,8 @@ def test_a_device_sweep_with_an_angle_per_point_marks_the_cells_its_points_fall_
     rows, cols = room.known.frame.world_to_cell(*regular.points().T)
     expected = np.zeros_like(marked)
     expected[rows, cols] = True
+    with pytest.raises(ValueError, match=r"^angles: expected 360 values like ranges, got 3"):
+        sweep_sensing.layers.fold_sweep(0.0, 0.0, np.zeros(3), ranges, 0.15, 2.5)
     # every marked cell holds an echo (echoes next to mapped walls are the walls, not new obstacles)
     assert marked.sum() > 5 and not (marked & ~expected).any()
 

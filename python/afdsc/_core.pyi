@@ -366,6 +366,16 @@ class LayeredCostmap:
         marking_range: float,
     ) -> Tuple[int, int]:
         """Folds a scan in (world-frame beam angles); returns (echoes in the grid, cells newly marked)."""
+    def fold_sweep(
+        self,
+        x: float,
+        y: float,
+        angles: npt.NDArray[np.float64],
+        ranges: npt.NDArray[np.float64],
+        range_min: float,
+        marking_range: float,
+    ) -> Tuple[int, int]:
+        """Folds a sweep in, one world-frame angle per range (a device's points placed one by one)."""
     def fold_cells(self, cells: npt.NDArray[np.int64]) -> int:
         """Marks (K, 2) (row, col) cells; returns how many were newly marked."""
     def blocked(self, xs: npt.NDArray[np.float64], ys: npt.NDArray[np.float64]) -> bool:

@@ -124,12 +124,15 @@ class Sensing:
                 scan.range_min,
                 self.config.marking_range,
             )
-        else:  # a device's sweep has an angle per point: place them here, mark the cells in the core
-            ranges = np.asarray(scan.ranges, np.float64)
-            keep = np.isfinite(ranges) & (ranges >= scan.range_min) & (ranges <= self.config.marking_range)
-            angles = scan.angles[keep]
-            rows, cols = self.frame.world_to_cell(x + ranges[keep] * np.cos(angles), y + ranges[keep] * np.sin(angles))
-            new = self.layers.fold_cells(np.column_stack([rows, cols]).astype(np.int64))
+        else:  # a device's sweep: an angle per point
+            _, new = self.layers.fold_sweep(
+                x,
+                y,
+                np.asarray(scan.angles, np.float64),
+                np.asarray(scan.ranges, np.float64),
+                scan.range_min,
+                self.config.marking_range,
+            )
         result = {
             "scan": scan,
             "t": t,

@@ -16,14 +16,31 @@ use super::edt::{Edt, Window, FAR};
 use super::{combine, CostTable, Inflation, MapFrame, LETHAL};
 use crate::error::{require_non_negative, ParameterError};
 
-/// A scan in the world frame: beam `i` points at `angle_start + i·angle_increment` from the sensor at
-/// (`x`, `y`); only echoes with `range_min ≤ range ≤ marking_range` are folded in.
+/// Where a scan's beams point, world frame.
+#[derive(Debug, Clone, Copy)]
+pub enum BeamAngles<'a> {
+    /// Beam `i` at `start + i·increment` (a simulated lidar, `sensor_msgs/LaserScan`).
+    Regular { start: f64, increment: f64 },
+    /// One angle per echo (a spinning device's sweep, placed point by point); as long as the ranges.
+    Each(&'a [f64]),
+}
+
+impl BeamAngles<'_> {
+    fn of(&self, i: usize) -> f64 {
+        match self {
+            BeamAngles::Regular { start, increment } => start + increment * i as f64,
+            BeamAngles::Each(angles) => angles[i],
+        }
+    }
+}
+
+/// A scan in the world frame: echo `i` at `ranges[i]` along `angles` from the sensor at (`x`, `y`); only
+/// echoes with `range_min ≤ range ≤ marking_range` are folded in.
 #[derive(Debug, Clone, Copy)]
 pub struct ScanPoints<'a> {
     pub x: f64,
     pub y: f64,
-    pub angle_start: f64,
-    pub angle_increment: f64,
+    pub angles: BeamAngles<'a>,
     pub ranges: &'a [f64],
     pub range_min: f64,
     pub marking_range: f64,
@@ -164,8 +181,12 @@ impl LayeredCostmap {
         })
     }
 
-    /// Folds a scan in (see the module documentation).
+    /// Folds a scan in (see the module documentation). With [`BeamAngles::Each`], the angles must be as many
+    /// as the ranges (the binding checks it).
     pub fn fold_scan(&mut self, scan: &ScanPoints<'_>) -> FoldResult {
+        if let BeamAngles::Each(angles) = scan.angles {
+            assert_eq!(angles.len(), scan.ranges.len(), "one angle per range");
+        }
         let mut cells = std::mem::take(&mut self.scratch);
         cells.clear();
         let mut echoes = 0;
@@ -173,7 +194,7 @@ impl LayeredCostmap {
             if !(range.is_finite() && range >= scan.range_min && range <= scan.marking_range) {
                 continue;
             }
-            let angle = scan.angle_start + scan.angle_increment * i as f64;
+            let angle = scan.angles.of(i);
             let p = self
                 .frame
                 .world_to_map(scan.x + range * angle.cos(), scan.y + range * angle.sin());

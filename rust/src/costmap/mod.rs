@@ -21,7 +21,7 @@ use crate::error::{require_non_negative, ParameterError};
 pub use edt::Window;
 use edt::{Edt, FAR};
 pub use frame::MapFrame;
-pub use layered::{FoldResult, LayeredCostmap, ScanPoints};
+pub use layered::{BeamAngles, FoldResult, LayeredCostmap, ScanPoints};
 
 /// Nav2's inflation layer parameters (metres, 1/m).
 #[derive(Debug, Clone, Copy, PartialEq)]

@@ -158,6 +158,34 @@ fn folding_marks_in_windows_equals_recomputing_the_whole_map() {
 }
 
 #[test]
+fn a_sweep_with_an_angle_per_echo_marks_what_the_same_regular_scan_marks() {
+    // a device's sweep is not regular beams: the same echoes, shuffled, each with its own angle
+    let (rows, cols, res) = (40, 60, 0.05);
+    let frame = MapFrame::new(res, [-1.0, -1.0, 0.0]).unwrap();
+    let make = || LayeredCostmap::new(vec![0u8; rows * cols], rows, cols, frame, inflation(), 0.1, 0.2).unwrap();
+    let (beams, increment) = (36, std::f64::consts::TAU / 36.0);
+    let ranges: Vec<f64> = (0..beams).map(|i| 0.4 + 0.02 * i as f64).collect();
+    let (mut regular, mut sweep) = (make(), make());
+    let angles = BeamAngles::Regular { start: 0.3, increment };
+    let scan = |angles, ranges| ScanPoints {
+        x: 0.5,
+        y: 0.0,
+        angles,
+        ranges,
+        range_min: 0.05,
+        marking_range: 2.5,
+    };
+    let marked_regular = regular.fold_scan(&scan(angles, &ranges));
+    let order: Vec<usize> = (0..beams).map(|i| (i * 7) % beams).collect(); // a permutation: 7 and 36 are coprime
+    let shuffled_ranges: Vec<f64> = order.iter().map(|&i| ranges[i]).collect();
+    let shuffled_angles: Vec<f64> = order.iter().map(|&i| 0.3 + increment * i as f64).collect();
+    let marked_sweep = sweep.fold_scan(&scan(BeamAngles::Each(&shuffled_angles), &shuffled_ranges));
+    assert_eq!(marked_regular, marked_sweep);
+    assert!(marked_sweep.new_cells > 20);
+    assert_eq!(regular.marked(), sweep.marked());
+}
+
+#[test]
 fn a_scan_marks_only_what_the_map_does_not_explain() {
     // a 3 m × 2 m room at 5 cm with walls; one box inside; the sensor in the middle
     let (rows, cols, res) = (40, 60, 0.05);
@@ -176,8 +204,10 @@ fn a_scan_marks_only_what_the_map_does_not_explain() {
     let scan = ScanPoints {
         x: 0.5,
         y: 0.0,
-        angle_start: 0.0,
-        angle_increment: std::f64::consts::FRAC_PI_2,
+        angles: BeamAngles::Regular {
+            start: 0.0,
+            increment: std::f64::consts::FRAC_PI_2,
+        },
         ranges: &ranges,
         range_min: 0.05,
         marking_range: 2.5,

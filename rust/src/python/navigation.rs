@@ -6,7 +6,7 @@ use numpy::{IntoPyArray, PyArray1, PyArray2, PyReadonlyArray1, PyReadonlyArray2,
 use pyo3::prelude::*;
 
 use crate::astar::{Algorithm, PlanOptions};
-use crate::costmap::{self, Inflation, MapFrame, ScanPoints};
+use crate::costmap::{self, BeamAngles, Inflation, MapFrame, ScanPoints};
 use crate::error::ParameterError;
 use crate::route::{self, Departure, MotionLimits, RouteOptions, StartState};
 
@@ -71,6 +71,32 @@ pub struct LayeredCostmap {
     inner: costmap::LayeredCostmap,
 }
 
+impl LayeredCostmap {
+    #[allow(clippy::too_many_arguments)]
+    fn fold(
+        &mut self,
+        py: Python<'_>,
+        x: f64,
+        y: f64,
+        angles: BeamAngles<'_>,
+        ranges: &[f64],
+        range_min: f64,
+        marking_range: f64,
+    ) -> (usize, usize) {
+        let scan = ScanPoints {
+            x,
+            y,
+            angles,
+            ranges,
+            range_min,
+            marking_range,
+        };
+        let inner = &mut self.inner;
+        let result = py.detach(|| inner.fold_scan(&scan));
+        (result.echoes, result.new_cells)
+    }
+}
+
 #[pymethods]
 impl LayeredCostmap {
     /// `static_costs`: the map's static layer (uint8: 0 free, 254 obstacle, 255 unknown), row 0 at the
@@ -128,18 +154,41 @@ impl LayeredCostmap {
         let view = ranges.as_array();
         let contiguous = view.as_standard_layout();
         let ranges = contiguous.as_slice().expect("standard layout is contiguous");
-        let scan = ScanPoints {
-            x,
-            y,
-            angle_start,
-            angle_increment,
-            ranges,
-            range_min,
-            marking_range,
+        let angles = BeamAngles::Regular {
+            start: angle_start,
+            increment: angle_increment,
         };
-        let inner = &mut self.inner;
-        let result = py.detach(|| inner.fold_scan(&scan));
-        Ok((result.echoes, result.new_cells))
+        Ok(self.fold(py, x, y, angles, ranges, range_min, marking_range))
+    }
+
+    /// Folds one sweep in: echo i at `ranges[i]` along `angles[i]` (world frame) from the sensor at (x, y), as a
+    /// spinning lidar gives them once its points are placed one by one. Returns what `fold_scan` returns.
+    #[pyo3(signature = (x, y, angles, ranges, range_min, marking_range))]
+    #[allow(clippy::too_many_arguments)]
+    fn fold_sweep(
+        &mut self,
+        py: Python<'_>,
+        x: f64,
+        y: f64,
+        angles: PyReadonlyArray1<'_, f64>,
+        ranges: PyReadonlyArray1<'_, f64>,
+        range_min: f64,
+        marking_range: f64,
+    ) -> PyResult<(usize, usize)> {
+        let (angles, ranges) = (angles.as_array(), ranges.as_array());
+        if angles.len() != ranges.len() {
+            return Err(ParameterError::new(
+                "angles",
+                format!("expected {} values like ranges, got {}", ranges.len(), angles.len()),
+            )
+            .into());
+        }
+        let (angles, ranges) = (angles.as_standard_layout(), ranges.as_standard_layout());
+        let (angles, ranges) = (
+            angles.as_slice().expect("contiguous"),
+            ranges.as_slice().expect("contiguous"),
+        );
+        Ok(self.fold(py, x, y, BeamAngles::Each(angles), ranges, range_min, marking_range))
     }
 
     /// Marks cells ((K, 2) int64 of row, col; outside the grid or explained by the map: skipped). Returns
