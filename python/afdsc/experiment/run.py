@@ -395,12 +395,10 @@ class _Done:
 def _controller(config: MissionConfig):
     """``Controller()`` defaults at the run's control period, its torque capped at ``grip_utilisation`` of the
     nominal robot's wheel grip (see :class:`MissionConfig`)."""
-    options = {}
-    if abs(afdsc.Controller().config["ts"] - config.ts) > 1e-12:
-        options["ts"] = config.ts
-    if config.grip_utilisation is not None:
-        options["torque_limit"] = config.grip_utilisation * wheel_grip_torque(afdsc.Controller().robot)
-    return afdsc.Controller(**options)
+    if config.grip_utilisation is None:
+        return afdsc.Controller(ts=config.ts)
+    grip = wheel_grip_torque(afdsc.Controller().robot)
+    return afdsc.Controller(ts=config.ts, torque_limit=config.grip_utilisation * grip)
 
 
 def run_simulated(
