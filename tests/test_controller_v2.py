@@ -67,3 +67,29 @@ def test_estimator_and_adaptation_options_are_reported():
         _core.Controller(preset="v2", adaptation={"memory": 0.0})
     with pytest.raises(ValueError, match="unknown option"):
         _core.Controller(preset="v2", adaptation={"rate": [0.05, 0.05]})
+
+
+def _estimate_lag_after_a_late_step(periods: int) -> float:
+    """Straight at 0.5 m/s, measured exactly; the loop is five periods late at step 200 and says ``periods``."""
+    c = _core.Controller()
+    v, ts, k = 0.5, c.config["ts"], 0
+    for step in range(201):
+        k += 5 if step == 200 else 1
+        pose = [v * ts * k, 0.0, 0.0]
+        c.step(pose, [v, 0.0], pose, [v, 0.0, 0.0], periods=periods if step == 200 else 1)
+    return float(c.diagnostics["pose_estimate"][0]) - v * ts * k
+
+
+def test_a_late_step_told_how_late_keeps_the_estimate_on_the_measurement():
+    told, untold = _estimate_lag_after_a_late_step(5), _estimate_lag_after_a_late_step(1)
+    assert abs(told) < 2e-5 and untold < -5e-4, (told, untold)
+
+
+@pytest.mark.parametrize("periods", [0, -1, 1001])
+def test_periods_out_of_range_is_refused_and_the_state_kept(periods):
+    c = _core.Controller()
+    c.step([0.0, 0.0, 0.0], [0.0, 0.0], [0.0, 0.0, 0.0], [0.1, 0.0, 0.0])
+    before = c.diagnostics["pose_estimate"].copy()
+    with pytest.raises(ValueError, match=r"^periods: must be an integer in \[1, 1000\]"):
+        c.step([0.0, 0.0, 0.0], [0.0, 0.0], [0.0, 0.0, 0.0], [0.1, 0.0, 0.0], periods=periods)
+    assert c.steps == 1 and np.array_equal(c.diagnostics["pose_estimate"], before)

@@ -117,11 +117,14 @@ class Controller:
         ref_accel: Optional[_Vector] = None,
         *,
         yaw_rate: Optional[float] = None,
+        periods: int = 1,
     ) -> npt.NDArray[np.float64]:
         """Wheel torques for one period. Every input within its physical bound (|x|, |y| <= 1e6 m, |θ| <= 1e6 rad,
         measured |v| <= 1e4 m/s and |ω| <= 1e5 rad/s, reference speeds <= 100 m/s and 1e3 rad/s, accelerations
         <= 1e4 m/s² and 1e5 rad/s²) gives finite torques; one outside raises ValueError naming it, state untouched.
-        ``yaw_rate``: an IMU's ω (rad/s); the heading is then dead-reckoned by the gyro less its learnt bias."""
+        ``yaw_rate``: an IMU's ω (rad/s); the heading is then dead-reckoned by the gyro less its learnt bias.
+        ``periods``: control periods since the previous step, 1 to 1000 (a real-time loop that ran late and
+        skipped releases passes how many; the estimator dead-reckons the missed ones on the held command)."""
     def reset(self) -> None: ...
     @property
     def diagnostics(self) -> Dict[str, Union[npt.NDArray[np.float64], bool]]: ...

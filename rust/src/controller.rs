@@ -104,7 +104,26 @@ struct Estimate {
     tracks: [Track; 3],
     /// The IMU's estimated yaw-rate bias, rad/s.
     gyro_bias: f64,
+    /// The last command: the drive holds it through the periods a late step missed.
+    command: [f64; 2],
 }
+
+impl Estimate {
+    /// How fast the odometry outruns the ground [x, y, θ] of C, taken out of the dead reckoning: the
+    /// pose filter's bias, or while a wheel slips the tracks' own rate.
+    #[inline(always)]
+    fn slip_rate(&self) -> [f64; 3] {
+        if self.slipping {
+            [self.tracks[0].rate, self.tracks[1].rate, self.tracks[2].rate]
+        } else {
+            self.slip
+        }
+    }
+}
+
+/// The most control periods one late step may cover (a second at 1 kHz): a loop later than that has
+/// lost the robot, and the caller should stop it rather than dead-reckon.
+pub const MAX_LATE_PERIODS: u32 = 1000;
 
 /// Per-robot memory of the controller: the filter and the last diagnostics.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
@@ -206,8 +225,10 @@ impl Law {
         &self.config
     }
 
-    /// One control period; `yaw_rate` is an IMU's reading of ω (rad/s) where the robot has one. Inputs
-    /// are checked before anything changes: on error, `state` is untouched.
+    /// One control period; `yaw_rate` is an IMU's reading of ω (rad/s) where the robot has one;
+    /// `periods`: control periods since the previous step, 1 on time, more when a late loop skipped some
+    /// (the estimator dead-reckons the missed ones on the held command, and `velocity` is the mean over
+    /// them all). Inputs are checked before anything changes: on error, `state` is untouched.
     #[allow(clippy::too_many_arguments)]
     pub fn step(
         &self,
@@ -218,7 +239,14 @@ impl Law {
         ref_velocity: [f64; 3],
         ref_accel: Option<[f64; 3]>,
         yaw_rate: Option<f64>,
+        periods: u32,
     ) -> Result<[f64; 2], ParameterError> {
+        if !(1..=MAX_LATE_PERIODS).contains(&periods) {
+            return Err(ParameterError::new(
+                "periods",
+                format!("must be an integer in [1, {MAX_LATE_PERIODS}], got {periods}"),
+            ));
+        }
         bounds::check("pose", &pose, &bounds::POSE)?;
         bounds::check("velocity", &velocity, &bounds::BODY_VELOCITY)?;
         bounds::check("ref_pose", &ref_pose, &bounds::POSE)?;
@@ -229,7 +257,16 @@ impl Law {
         if let Some(rate) = yaw_rate {
             bounds::check_scalar("yaw_rate", rate, &bounds::YAW_RATE)?;
         }
-        Ok(self.advance(state, pose, velocity, ref_pose, ref_velocity, ref_accel, yaw_rate))
+        Ok(self.advance(
+            state,
+            pose,
+            velocity,
+            ref_pose,
+            ref_velocity,
+            ref_accel,
+            yaw_rate,
+            periods,
+        ))
     }
 
     /// One step on checked inputs.
@@ -244,6 +281,7 @@ impl Law {
         ref_velocity: [f64; 3],
         ref_accel: Option<[f64; 3]>,
         yaw_rate: Option<f64>,
+        periods: u32,
     ) -> [f64; 2] {
         let Some(estimator) = &self.config.estimator else {
             // without the estimator the law takes its measurements raw: an IMU's yaw rate is then ω
@@ -302,8 +340,15 @@ impl Law {
                 odometry_pose: pose,
                 tracks: [Track::default(); 3],
                 gyro_bias: 0.0,
+                command: [0.0; 2],
             }),
             Some(previous) => {
+                // a late step: the periods it missed ran on the held command and the odometry's mean
+                // velocity over them; only the last has a pose to correct with
+                for _ in 1..periods {
+                    self.dead_reckon(previous, velocity, yaw_rate);
+                    previous.mean_torque = self.drive.advance(&mut previous.drive, previous.command);
+                }
                 self.estimate(previous, pose, velocity, yaw_rate);
                 previous
             }
@@ -386,6 +431,7 @@ impl Law {
         // start the wheels spin, which looks like a light robot)
         estimate.adapting = !slipping && engaged >= 1.0;
         estimate.mean_torque = self.drive.advance(&mut estimate.drive, torque);
+        estimate.command = torque;
         state.filtered = Some(filtered);
         state.diagnostics = diagnostics;
         state.steps += 1;
@@ -396,9 +442,54 @@ impl Law {
     #[inline(always)]
     fn estimate(&self, e: &mut Estimate, pose: [f64; 3], velocity: [f64; 2], yaw_rate: Option<f64>) {
         let cfg = &self.config;
-        let robot = &cfg.robot;
         let ts = cfg.ts;
         let gains = cfg.estimator.as_ref().map_or([1.0; 3], |c| c.pose_gain);
+        let tau = e.mean_torque;
+        let step = self.predict(e, velocity, yaw_rate);
+        if let Some(adaptation) = &cfg.adaptation {
+            self.adapt(e, adaptation, tau);
+        }
+        // the tracks of the odometry's difference from the measurement
+        for (k, track) in e.tracks.iter_mut().enumerate() {
+            let difference = e.odometry_pose[k] - pose[k];
+            let difference = if k == 2 { wrap_angle(difference) } else { difference };
+            track.advance(&self.track_gains[k / 2], ts, |predicted| difference - predicted);
+        }
+        let slip = e.slip_rate();
+        let predicted: [f64; 3] = std::array::from_fn(|k| e.pose[k] + step[k] - slip[k] * ts);
+        let innovation = [
+            pose[0] - predicted[0],
+            pose[1] - predicted[1],
+            wrap_angle(pose[2] - predicted[2]),
+        ];
+        e.pose = std::array::from_fn(|k| predicted[k] + gains[k] * innovation[k]);
+        if yaw_rate.is_some() {
+            // a heading that falls behind the measurement means a gyro reading low
+            e.gyro_bias -= GYRO_BIAS_GAIN * innovation[2] / ts;
+        }
+        let slip_gain = cfg.estimator.as_ref().map_or(0.0, |c| c.slip_gain);
+        if slip_gain > 0.0 {
+            for (slip, innovation) in e.slip.iter_mut().zip(innovation) {
+                *slip -= slip_gain * innovation / ts;
+            }
+        }
+    }
+
+    /// A period the step did not see (a late loop skipped it): the prediction alone, as dead reckoning.
+    #[inline(always)]
+    fn dead_reckon(&self, e: &mut Estimate, velocity: [f64; 2], yaw_rate: Option<f64>) {
+        let step = self.predict(e, velocity, yaw_rate);
+        let (slip, ts) = (e.slip_rate(), self.config.ts);
+        e.pose = std::array::from_fn(|k| e.pose[k] + step[k] - slip[k] * ts);
+    }
+
+    /// The estimator's prediction over one period: the odometry channels and the odometry's own pose
+    /// advance; returns the pose's dead-reckoned step [x, y, θ] of C.
+    #[inline(always)]
+    fn predict(&self, e: &mut Estimate, velocity: [f64; 2], yaw_rate: Option<f64>) -> [f64; 3] {
+        let cfg = &self.config;
+        let robot = &cfg.robot;
+        let ts = cfg.ts;
         // the nominal (adapted) model's acceleration under the drive's mean torque of the period
         let (mass, inertia) = (robot.mass * e.scale[0], robot.inertia * e.scale[1]);
         let (v, omega) = (e.channels[0].rate, e.channels[1].rate);
@@ -423,9 +514,6 @@ impl Law {
             None => e.channels[1].advance(&self.channel_gains[1], ts, accel[1], e.odometry[1]),
             Some(rate) => e.channels[1].advance_with_rate(&self.rate_gain, ts, accel[1], e.odometry[1], rate),
         }
-        if let Some(adaptation) = &cfg.adaptation {
-            self.adapt(e, adaptation, tau);
-        }
         // the heading turns by what the gyro saw, less its estimated bias, where there is one: the wheels'
         // yaw is fooled by slip, the gyro is not
         let turn = yaw_rate.map_or(increment[1], |rate| (rate - e.gyro_bias) * ts);
@@ -447,40 +535,10 @@ impl Law {
         } else {
             step
         };
-        // the odometry alone, and the tracks of its difference from the measurement
-        for k in 0..3 {
-            e.odometry_pose[k] += odometry_step[k];
-            let difference = e.odometry_pose[k] - pose[k];
-            let difference = if k == 2 { wrap_angle(difference) } else { difference };
-            e.tracks[k].advance(&self.track_gains[k / 2], ts, |predicted| difference - predicted);
+        for (pose, step) in e.odometry_pose.iter_mut().zip(odometry_step) {
+            *pose += step;
         }
-        // while a wheel slips the dead reckoning takes the slip out
-        let slip = if e.slipping {
-            [e.tracks[0].rate, e.tracks[1].rate, e.tracks[2].rate]
-        } else {
-            e.slip
-        };
-        let predicted = [
-            e.pose[0] + step[0] - slip[0] * ts,
-            e.pose[1] + step[1] - slip[1] * ts,
-            e.pose[2] + step[2] - slip[2] * ts,
-        ];
-        let innovation = [
-            pose[0] - predicted[0],
-            pose[1] - predicted[1],
-            wrap_angle(pose[2] - predicted[2]),
-        ];
-        e.pose = std::array::from_fn(|k| predicted[k] + gains[k] * innovation[k]);
-        if yaw_rate.is_some() {
-            // a heading that falls behind the measurement means a gyro reading low
-            e.gyro_bias -= GYRO_BIAS_GAIN * innovation[2] / ts;
-        }
-        let slip_gain = cfg.estimator.as_ref().map_or(0.0, |c| c.slip_gain);
-        if slip_gain > 0.0 {
-            for (slip, innovation) in e.slip.iter_mut().zip(innovation) {
-                *slip -= slip_gain * innovation / ts;
-            }
-        }
+        step
     }
 
     /// Least squares of the odometry's acceleration on the drive's force and moment (see
@@ -711,6 +769,21 @@ impl Controller {
         ref_accel: Option<[f64; 3]>,
         yaw_rate: Option<f64>,
     ) -> Result<[f64; 2], ParameterError> {
+        self.step_late(pose, velocity, ref_pose, ref_velocity, ref_accel, yaw_rate, 1)
+    }
+
+    /// [`Controller::step_imu`] `periods` control periods after the previous step (see [`Law::step`]).
+    #[allow(clippy::too_many_arguments)]
+    pub fn step_late(
+        &mut self,
+        pose: [f64; 3],
+        velocity: [f64; 2],
+        ref_pose: [f64; 3],
+        ref_velocity: [f64; 3],
+        ref_accel: Option<[f64; 3]>,
+        yaw_rate: Option<f64>,
+        periods: u32,
+    ) -> Result<[f64; 2], ParameterError> {
         self.law.step(
             &mut self.state,
             pose,
@@ -719,6 +792,7 @@ impl Controller {
             ref_velocity,
             ref_accel,
             yaw_rate,
+            periods,
         )
     }
 
@@ -742,6 +816,45 @@ mod tests {
     use nalgebra::{Matrix3, Matrix3x2};
 
     const START: [f64; 3] = [0.05, -0.05, 0.05];
+
+    /// Drives the v2 controller along x at 0.5 m/s, measured exactly; at step 200 the loop is `late`
+    /// periods late; returns how far the estimate then trails the measurement, m.
+    fn estimate_lag_after_a_late_step(late: u32, periods: u32) -> f64 {
+        let mut c = Controller::new(ControllerConfig::v2()).unwrap();
+        let (v, ts) = (0.5, c.config().ts);
+        let mut k = 0u32;
+        for step in 0..201 {
+            k += if step == 200 { late } else { 1 };
+            let pose = [v * ts * k as f64, 0.0, 0.0];
+            let p = if step == 200 { periods } else { 1 };
+            c.step_late(pose, [v, 0.0], pose, [v, 0.0, 0.0], None, None, p).unwrap();
+        }
+        pose_estimate_x(&c) - v * ts * k as f64
+    }
+
+    fn pose_estimate_x(c: &Controller) -> f64 {
+        c.state().estimate.as_ref().unwrap().pose[0]
+    }
+
+    #[test]
+    fn a_late_step_dead_reckons_the_periods_it_missed() {
+        // five periods late: told so, the estimate stays on the measurement; taken for one period, it
+        // trails by the four periods' travel less what one correction pulls back (v·4·Ts = 1 mm)
+        let told = estimate_lag_after_a_late_step(5, 5);
+        let untold = estimate_lag_after_a_late_step(5, 1);
+        assert!(told.abs() < 2e-5, "told: {told}");
+        assert!(untold < -5e-4, "untold: {untold}");
+        let c = Controller::new(ControllerConfig::v2()).unwrap();
+        let mut state = ControllerState::default();
+        for bad in [0, MAX_LATE_PERIODS + 1] {
+            let err = c
+                .law
+                .step(&mut state, START, [0.0; 2], [0.0; 3], [0.0; 3], None, None, bad)
+                .unwrap_err();
+            assert_eq!(err.argument, "periods");
+        }
+        assert_eq!(state, ControllerState::default());
+    }
 
     #[test]
     fn torque_map_is_the_general_weighted_left_inverse_of_g() {

@@ -186,6 +186,7 @@ impl BatchController {
                 ref_velocity,
                 ref_accel,
                 yaw_rates.map(|r| r[i]),
+                1,
             );
         }
     }

@@ -10,6 +10,7 @@ use pyo3::types::{PyDict, PySequence};
 use super::arrays::{is_scalar, matrix, per_axis, rows, vector};
 use crate::controller::{
     self, ControllerConfig, Diagnostics, GainPreset, TractionLimit, DEFAULT_ERROR_RANGE, DEFAULT_RATE_RANGE,
+    MAX_LATE_PERIODS,
 };
 use crate::error::ParameterError;
 use crate::estimator::{AdaptationConfig, EstimatorConfig};
@@ -195,6 +196,16 @@ impl FuzzyGain {
             ),
         }
     }
+}
+
+/// `periods` of `Controller.step` as the core's type (its range is the core's to check).
+fn late_periods(periods: i64) -> Result<u32, ParameterError> {
+    u32::try_from(periods).map_err(|_| {
+        ParameterError::new(
+            "periods",
+            format!("must be an integer in [1, {MAX_LATE_PERIODS}], got {periods}"),
+        )
+    })
 }
 
 fn rule_table(value: &Bound<'_, PyAny>) -> PyResult<RuleTable> {
@@ -528,8 +539,9 @@ impl Controller {
     }
 
     /// Wheel torques `[τ_right, τ_left]` (N·m) for one control period; `yaw_rate` is an IMU's reading of
-    /// ω (rad/s) where the robot has one, fused by the estimator.
-    #[pyo3(signature = (pose, velocity, ref_pose, ref_velocity, ref_accel=None, *, yaw_rate=None))]
+    /// ω (rad/s) where the robot has one, fused by the estimator; `periods`: control periods since the
+    /// previous step (more than 1 after a late loop skipped some).
+    #[pyo3(signature = (pose, velocity, ref_pose, ref_velocity, ref_accel=None, *, yaw_rate=None, periods=1))]
     #[allow(clippy::too_many_arguments)]
     fn step<'py>(
         &mut self,
@@ -540,15 +552,17 @@ impl Controller {
         ref_velocity: &Bound<'py, PyAny>,
         ref_accel: Option<&Bound<'py, PyAny>>,
         yaw_rate: Option<f64>,
+        periods: i64,
     ) -> PyResult<Bound<'py, PyArray1<f64>>> {
         let ref_accel = ref_accel.map(|a| vector::<3>("ref_accel", a)).transpose()?;
-        let torque = self.inner.step_imu(
+        let torque = self.inner.step_late(
             vector::<3>("pose", pose)?,
             vector::<2>("velocity", velocity)?,
             vector::<3>("ref_pose", ref_pose)?,
             vector::<3>("ref_velocity", ref_velocity)?,
             ref_accel,
             yaw_rate,
+            late_periods(periods)?,
         )?;
         Ok(PyArray1::from_slice(py, &torque))
     }
