@@ -61,6 +61,18 @@ def _write_pattern(buffer, seconds):
         truth.publish((k, k, k), k)
 
 
+def test_shared_truth_gives_the_pose_of_the_pass_a_telemetry_frame_was_stamped_in():
+    truth = SharedTruth.allocate()
+    for k in range(1, 3001):
+        truth.publish((k * 1e-3, 0.0, 0.0), k * 1e-3, board_us=1000 * k)
+    assert truth.at(1000 * 2990)[0] == pytest.approx(2.990)  # a recent pass, not the latest (3.000)
+    assert truth.read().pose[0] == pytest.approx(3.0)
+    assert truth.at(1000 * 100) is None  # long overwritten: the ring keeps the last SharedTruth.RING
+    assert truth.at(7) is None  # no pass had that stamp
+    truth.publish((9.0, 0.0, 0.0), 4.0, board_us=1000 * 2990)  # a board reset restarts its clock: the newest wins
+    assert truth.at(1000 * 2990)[0] == 9.0
+
+
 def test_shared_truth_reads_are_never_torn_while_another_process_writes():
     context = multiprocessing.get_context("spawn")
     truth = SharedTruth.allocate(context)

@@ -51,29 +51,51 @@ class TruthSample:
 
 
 class SharedTruth:
-    """A seqlock over a shared array of doubles: ``[counter, x, y, θ, stamp]``.
+    """A seqlock over a shared array of doubles: ``[counter, x, y, θ, stamp]``, the latest publication, then a
+    ring of the last :attr:`RING` ones, ``[counter, seq, board_us, x, y, θ]`` each, keyed by the board's clock.
 
-    The writer makes the counter odd, writes, makes it even; a reader that sees the same even counter before
+    The writer makes a counter odd, writes, makes it even; a reader that sees the same even counter before
     and after copying has a whole record. The reader never waits on the writer (a lock could stall the 1 kHz
     loop for a scheduler quantum when the child is preempted while holding it). This relies on the stores
-    becoming visible in program order, which x86-64 guarantees; it is test instrumentation, not firmware."""
+    becoming visible in program order, which x86-64 guarantees; it is test instrumentation, not firmware.
+
+    Why the ring: the host's metrics compare the true pose with the reference at the *telemetry's* board time.
+    The latest truth is newer than the telemetry the host has just read by the frame's transfer, and after a
+    host stall by the whole stall: at 0.5 m/s a 40 ms stall read as 20 mm of tracking error that never was.
+    :meth:`at` gives the truth of the very pass that sent a telemetry frame."""
 
     SIZE = 5
+    RING = 2048
+    SLOT = 6
     RETRIES = 1000
 
     def __init__(self, buffer: Any):
         self.buffer = buffer
-        self._view = np.frombuffer(buffer, dtype=np.float64)
+        view = np.frombuffer(buffer, dtype=np.float64)
+        self._view = view[: self.SIZE]
+        self._ring = view[self.SIZE :].reshape(self.RING, self.SLOT) if len(view) > self.SIZE else None
         self._last: Optional[TruthSample] = None
         self.torn_reads = 0  # reads that found a write in progress and retried
 
     @classmethod
     def allocate(cls, context: Any = multiprocessing) -> "SharedTruth":
-        return cls(context.RawArray("d", cls.SIZE))
+        return cls(context.RawArray("d", cls.SIZE + cls.RING * cls.SLOT))
 
-    def publish(self, pose: Sequence[float], stamp: float) -> None:
+    def publish(self, pose: Sequence[float], stamp: float, board_us: Optional[int] = None) -> None:
         view = self._view
         counter = view[0]
+        seq = counter / 2.0 + 1.0
+        if board_us is not None and self._ring is not None:
+            slot = self._ring[int(seq) % self.RING]
+            slot[0] += 1.0
+            slot[1], slot[2], slot[3], slot[4], slot[5] = (
+                seq,
+                float(board_us),
+                float(pose[0]),
+                float(pose[1]),
+                float(pose[2]),
+            )
+            slot[0] += 1.0
         view[0] = counter + 1.0  # odd: a write is in progress
         view[1], view[2], view[3], view[4] = float(pose[0]), float(pose[1]), float(pose[2]), float(stamp)
         view[0] = counter + 2.0
@@ -93,6 +115,25 @@ class SharedTruth:
                     return self._last
             self.torn_reads += 1
         return self._last
+
+    def at(self, board_us: int) -> Optional[np.ndarray]:
+        """The true pose the pass stamped ``board_us`` on the board's clock published (the newest such, as a
+        board reset restarts the clock), or None when the ring holds none (not published yet, or overwritten)."""
+        ring = self._ring
+        if ring is None:
+            return None
+        for _ in range(self.RETRIES):
+            hits = np.nonzero(ring[:, 2] == float(board_us))[0]
+            if not len(hits):
+                return None
+            row = int(hits[np.argmax(ring[hits, 1])])
+            before = ring[row, 0]
+            if before % 2.0 == 0.0:
+                values = ring[row].copy()
+                if ring[row, 0] == before and values[2] == float(board_us):
+                    return values[3:6]
+            self.torn_reads += 1
+        return None
 
 
 def single_robot_plant(mass: float, pose: Sequence[float] = (0.0, 0.0, 0.0), seed: int = 0) -> SingleRobotPlant:
@@ -126,7 +167,7 @@ def _serve(
     except BaseException as exc:  # report why, then exit: the parent raises it
         conn.send(("error", f"{type(exc).__name__}: {exc}"))
         return
-    emulator.after_iteration = lambda board, now: truth.publish(board.plant.pose, now)
+    emulator.after_iteration = lambda board, now: truth.publish(board.plant.pose, now, board.board_time_us(now))
 
     def watch_parent() -> None:
         try:
@@ -171,6 +212,8 @@ class EmulatorProcess:
         self.start_timeout = start_timeout
         self.url: Optional[str] = None
         self.truth: Optional[SharedTruth] = None
+        #: true_pose(board_us) calls that found no truth of that pass and gave the latest instead
+        self.truth_fallbacks = 0
         self.stats: Optional[Dict[str, Any]] = None  # the emulator's counters, once stopped
         self._process: Any = None
         self._conn: Any = None
@@ -208,9 +251,17 @@ class EmulatorProcess:
         self.url = value
         return self
 
-    def true_pose(self) -> Optional[np.ndarray]:
-        """The plant's latest true pose of C (None before the child published one)."""
-        sample = self.truth.read() if self.truth is not None else None
+    def true_pose(self, board_us: Optional[int] = None) -> Optional[np.ndarray]:
+        """The plant's true pose of C when the board's clock read ``board_us`` (a telemetry frame's stamp), else
+        (None, or a pass no longer in the ring) the latest; None before the child published one."""
+        if self.truth is None:
+            return None
+        if board_us is not None:
+            pose = self.truth.at(board_us)
+            if pose is not None:
+                return pose
+            self.truth_fallbacks += 1
+        sample = self.truth.read()
         return None if sample is None else sample.pose
 
     def alive(self) -> bool:

@@ -56,8 +56,8 @@ class Stm32Emulator:
         os.set_blocking(self._wake_w, False)
         self._stop = threading.Event()
         self._thread: Optional[threading.Thread] = None
-        # Called as after_iteration(board, now) under the lock at the end of every loop pass, once the plant
-        # has been advanced to ``now``: test instrumentation (e.g. publishing the plant's true pose to another
+        # Called as after_iteration(board, now) under the lock in every loop pass, once the plant has been
+        # advanced to ``now`` and before the pass's bytes are written: test instrumentation (e.g. publishing the plant's true pose to another
         # process), never part of what the firmware does.
         self.after_iteration: Optional[Callable[["EmulatedBoard", float], None]] = None
         self._paused_until = -math.inf
@@ -178,10 +178,11 @@ class Stm32Emulator:
             self._note_watchdog(now)
             if not silent and self.port.connected and self.board.idle_telemetry_due(now):
                 self._send(self.board.telemetry(now), now)
-            self._release_delayed(now)
-            self._flush()
+            # before the bytes leave: a host that reads this pass's telemetry finds its instrumentation published
             if self.after_iteration is not None:
                 self.after_iteration(self.board, now)
+            self._release_delayed(now)
+            self._flush()
 
     def _note_watchdog(self, now: float) -> None:
         trips = self.board.watchdog_trip_times
