@@ -96,7 +96,9 @@ def test_ctrl_c_during_drive_stops_the_motors_then_says_so(tmp_path):
         command + ["--quiet"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True
     )
     try:
-        moving = wait_for(lambda: stm.call(lambda b: len(b.commands) > 300) or drive.poll() is not None, 60)
+        # driving: past the gyro's calibration at rest (zero commands) and 300 commands into the route
+        driving = lambda b: sum(1 for r, _ in b.commands if abs(r) > 0.01) > 300  # noqa: E731
+        moving = wait_for(lambda: stm.call(driving) or drive.poll() is not None, 60)
         assert moving and drive.poll() is None, drive.communicate()
         os.killpg(drive.pid, signal.SIGINT)  # a terminal's Ctrl-C: the whole foreground process group
         stdout, stderr = drive.communicate(timeout=60)

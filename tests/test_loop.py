@@ -181,3 +181,48 @@ def test_odometry_source_fills_pose_and_velocity_from_counts():
     for _ in range(1000):
         state = source.read()
     assert state.pose[0] == pytest.approx(0.55, abs=2e-3) and state.velocity is not None
+
+
+def test_odometry_started_from_the_gyro_bias_at_rest_keeps_no_heading_offset():
+    # the same arc and gyro as above: learnt on the move the bias leaves ~g·b·τ = 36 mrad; given at the start,
+    # only the noise's
+    learnt = Odometry(OdometryConfig(bias_time_constant=2.0), pose=(0.05, 0.0, 0.0))
+    given = Odometry(OdometryConfig(bias_time_constant=2.0), pose=(0.05, 0.0, 0.0), gyro_bias=0.02)
+    errors = []
+    for odometry in (learnt, given):
+        truth = drive(odometry, v=0.4, omega=0.5, seconds=10.0, gyro_bias=0.02, gyro_noise=0.01)
+        errors.append(abs(math.atan2(math.sin(odometry.pose[2] - truth[2]), math.cos(odometry.pose[2] - truth[2]))))
+    assert errors[0] > 0.02 and errors[1] < 0.005, errors
+    with pytest.raises(ValueError, match="^gyro_bias: "):
+        Odometry(gyro_bias=float("nan"))
+
+
+def test_predict_pose_follows_the_unicycle_arc_of_point_c():
+    from afdsc.experiment.odometry import predict_pose
+
+    offset, v, omega, dt = 0.05, 0.5, 1.0, 0.01
+    start = np.array([1.0 + offset, 2.0, 0.0])  # C of a robot at (1, 2) facing +x
+    # the exact arc of the axle midpoint: radius v/ω about (1, 2 + v/ω)
+    radius, turn = v / omega, omega * dt
+    mid = np.array([1.0 + radius * math.sin(turn), 2.0 + radius * (1 - math.cos(turn))])
+    exact = np.array([mid[0] + offset * math.cos(turn), mid[1] + offset * math.sin(turn), turn])
+    # the step of v·dt along the mid-period heading is the arc's chord to v·dt·(ω dt)²/24 (2e-8 m here)
+    assert np.abs(predict_pose(start, (v, omega), dt, offset) - exact).max() < 5e-8
+    assert np.array_equal(predict_pose(start, (v, omega), 0.0, offset), start)
+
+
+def test_the_loop_hands_the_policy_the_time_a_late_tick_began():
+    clock = FakeClock()
+    times = []
+
+    def policy(tick, t, state):
+        times.append(t)
+        if tick == 1:
+            clock.now += 0.0035  # this tick's work overruns by 2.5 periods
+        return None if tick == 3 else np.zeros(2)
+
+    io = Recorder()
+    FixedRateLoop(io, io, policy, LoopConfig(realtime=True, spin_s=0.0), clock=clock.clock, sleep=clock.sleep).run()
+    assert times[:2] == pytest.approx([0.0, 0.001], abs=1e-5)
+    # tick 2 is released at the first period after the overrun ended (4.5 ms): releases 2, 3 and 4 were skipped
+    assert times[2] == pytest.approx(0.005, abs=1e-5)

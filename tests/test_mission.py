@@ -238,11 +238,11 @@ def test_a_device_sweep_with_an_angle_per_point_marks_the_cells_its_points_fall_
 def test_the_room_runs_controller_is_capped_at_the_wheels_grip():
     # μ N_w r by hand for the nominal 10 kg robot: 0.8 × (0.8 / 2 × 10 kg × 9.81 m/s²) × 0.06 m = 1.88352 N·m
     from afdsc.control.presets import wheel_grip_torque
-    from afdsc.experiment.run import _controller
+    from afdsc.experiment.control import room_controller
 
     assert wheel_grip_torque(afdsc.Robot()) == pytest.approx(1.88352, rel=1e-12)
-    assert _controller(MissionConfig()).config["torque_limit"] == pytest.approx(0.95 * 1.88352, rel=1e-12)
-    assert _controller(MissionConfig(grip_utilisation=None)).config["torque_limit"] == 10.0
+    assert room_controller(MissionConfig()).config["torque_limit"] == pytest.approx(0.95 * 1.88352, rel=1e-12)
+    assert room_controller(MissionConfig(grip_utilisation=None)).config["torque_limit"] == 10.0
     with pytest.raises(ValueError, match="grip_utilisation"):
         MissionConfig(grip_utilisation=1.5)
 

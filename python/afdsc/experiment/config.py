@@ -43,7 +43,11 @@ class MissionConfig:
     10 kg, μ 0.8), not the drive's 10 N·m. The route never needs more (its peak is about 1.5 N·m), and a
     catch-up after a host stall that asks for more only spins the wheel: measured over both emulators under
     contract v2, without the cap 2–4 runs in 6 fell into a ±10 N·m limit cycle on a spinning wheel (one missed
-    the goal by 11 cm, its odometry fooled by the spin); with it none did. None: the drive's limit."""
+    the goal by 11 cm, its odometry fooled by the spin); with it none did. None: the drive's limit.
+
+    ``gyro_calibration`` (over the serial link): the robot stands still this long, s, commanded zero, before the
+    run's clock starts, and the odometry starts from the IMU's mean yaw rate over that time as the gyro's bias
+    (0: learnt on the move, leaving the heading a permanent offset of about 2 mrad per mrad/s of bias)."""
 
     case: str = "A"
     seed: int = 0
@@ -70,6 +74,7 @@ class MissionConfig:
     sensing_worker: str = "process"
     realtime_priority: Optional[int] = None
     grip_utilisation: Optional[float] = 0.95
+    gyro_calibration: float = 1.0
 
     def __post_init__(self) -> None:
         if self.case not in CASE_MASS:
@@ -92,6 +97,7 @@ class MissionConfig:
                 f"inflation_radius: must be >= robot_radius ({self.robot_radius}), got {self.inflation_radius}"
             )
         checks.non_negative(self, "known_margin", "unseen_margin", "settle_time", "timeout_margin", "cost_multiplier")
+        checks.in_range(self, "gyro_calibration", 0.0, 60.0)
         if self.sensing_worker not in ("process", "thread"):
             raise ValueError(f"sensing_worker: expected 'process' or 'thread', got {self.sensing_worker!r}")
         if self.switch_interval is not None and not (0 < self.switch_interval <= 0.1):

@@ -12,7 +12,8 @@ serial link to the STM32 or its emulator) and a *policy* ``policy(tick, t, state
   release, then spins for the last ``spin_s``, because ``time.sleep`` overshoots by 50-100 µs on Linux. A tick
   whose work ends after its deadline (its release + Ts) is a miss with lateness = end − deadline. After an
   overrun the loop does not burst to catch up: the releases already in the past are skipped and counted
-  (``skipped_periods``), as a firmware loop on a timer interrupt would drop them.
+  (``skipped_periods``), as a firmware loop on a timer interrupt would drop them. The policy's ``t`` is when
+  the tick began (its release, or later when the loop ran late), s since the loop started.
 
 On leaving the loop, for any reason (Ctrl-C included), the sink receives a zero command.
 """
@@ -35,7 +36,8 @@ class RobotState:
 
     ``t``: the source's own time of the measurement (simulated time, or the board's timestamp), s;
     ``pose``: (x, y, θ) of point C; ``velocity``: (v, ω); ``wheel_counts``: cumulative encoder counts
-    (right, left); ``yaw_rate``: the IMU's, rad/s; ``age``: how old the measurement is, s;
+    (right, left); ``yaw_rate``: the IMU's, rad/s; ``age``: how old the measurement is when read, s (over the
+    link from the board's own clock, so time in the pty or behind a busy reader counts);
     ``true_pose``: the simulator's true pose of C (for metrics only, never for control)."""
 
     t: float
@@ -181,10 +183,10 @@ class FixedRateLoop:
             while cfg.max_ticks is None or tick < cfg.max_ticks:
                 if cfg.realtime:
                     _wait_until(release, clock, self.sleep, cfg.spin_s)
-                    t = release - start
-                else:
-                    t = tick * period
                 began = clock()
+                # real time: the tick's own time, not its release's (a late tick's robot has driven on), so a
+                # measurement's age puts it at t - age
+                t = began - start if cfg.realtime else tick * period
                 state = self.source.read()
                 torque = self.policy(tick, t, state)
                 if torque is None:

@@ -8,7 +8,9 @@ wheel encoders and the IMU when a source gives no external pose (the serial link
 - yaw rate by a complementary filter: ω = g·(ω_imu − b) + (1 − g)·ω_enc with ω_enc = r(Δφ_R − Δφ_L)/(2LΔt).
   The gyro carries the high frequencies (it is not quantised: one encoder tick per ms is 0.05 rad/s of yaw
   rate), the encoders the low ones, through the bias estimate b, which follows ω_imu − ω_enc with time
-  constant ``bias_time_constant``; the heading is the integral of ω;
+  constant ``bias_time_constant``; the heading is the integral of ω. b starts from the gyro's mean at rest when
+  one is given (:meth:`Odometry.reset`): learnt on the move instead, the bias leaves a permanent heading offset
+  of about g·b·τ (1.8 mrad for 1 mrad/s), which turns into millimetres of lateral error per metre driven;
 - position: the axle midpoint advances by v·Δt along the mid-period heading; C is ``offset`` ahead of it.
 """
 
@@ -16,7 +18,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Optional, Sequence
+from typing import Optional, Sequence, Tuple
 
 import numpy as np
 
@@ -27,8 +29,8 @@ from afdsc.experiment.loop import RobotState, StateSource
 @dataclass(frozen=True)
 class OdometryConfig:
     """Geometry of contract v1 by default; ``gyro_weight`` g of the complementary yaw-rate filter;
-    ``bias_time_constant`` of the gyro-bias estimate, s (while it converges the heading takes a fixed
-    offset of about g·b·τ: 2 mrad for a 1 mrad/s bias)."""
+    ``bias_time_constant`` of the gyro-bias estimate, s (a bias not known at the start is learnt at this
+    pace, and the heading keeps the offset g·b·τ it took meanwhile: 2 mrad for a 1 mrad/s bias)."""
 
     wheel_radius: float = 0.06
     half_track: float = 0.3
@@ -47,17 +49,21 @@ class OdometryConfig:
 class Odometry:
     """Dead reckoning of point C from encoder counts and the IMU yaw rate (fusion in the module doc)."""
 
-    def __init__(self, config: OdometryConfig = OdometryConfig(), pose: Sequence[float] = (0.0, 0.0, 0.0)):
+    def __init__(
+        self, config: OdometryConfig = OdometryConfig(), pose: Sequence[float] = (0.0, 0.0, 0.0), gyro_bias: float = 0.0
+    ):
         self.config = config
-        self.reset(pose)
+        self.reset(pose, gyro_bias)
 
-    def reset(self, pose: Sequence[float]) -> None:
-        """Starts from a known pose of C (the map pose the mission starts at)."""
+    def reset(self, pose: Sequence[float], gyro_bias: float = 0.0) -> None:
+        """Starts from a known pose of C (the map pose the mission starts at) and the gyro's bias, rad/s (its
+        mean yaw rate at rest, :meth:`afdsc.experiment.robots.SerialRobot.yaw_rate_at_rest`; 0: unknown)."""
+        checks.check_range("gyro_bias", gyro_bias, -10.0, 10.0)
         a = self.config.offset
         x, y, theta = (float(v) for v in pose)
         self.theta = theta
         self.mid = np.array([x - a * math.cos(theta), y - a * math.sin(theta)])
-        self.bias = 0.0
+        self.bias = float(gyro_bias)
         self._counts: Optional[np.ndarray] = None
         self.velocity = np.zeros(2)
 
@@ -82,11 +88,25 @@ class Odometry:
         else:
             self.bias += min(1.0, dt / cfg.bias_time_constant) * ((yaw_rate - omega_enc) - self.bias)
             omega = cfg.gyro_weight * (yaw_rate - self.bias) + (1.0 - cfg.gyro_weight) * omega_enc
-        heading_mid = self.theta + 0.5 * omega * dt
-        self.mid += v * dt * np.array([math.cos(heading_mid), math.sin(heading_mid)])
-        self.theta = math.atan2(math.sin(self.theta + omega * dt), math.cos(self.theta + omega * dt))
+        self.mid, self.theta = _advance_midpoint(self.mid, self.theta, v, omega, dt)
         self.velocity = np.array([v, omega])
         return self.pose
+
+
+def _advance_midpoint(mid: np.ndarray, theta: float, v: float, omega: float, dt: float) -> Tuple[np.ndarray, float]:
+    """The unicycle over ``dt`` at constant v and ω: the axle midpoint along the mid-period heading."""
+    heading_mid = theta + 0.5 * omega * dt
+    mid = mid + v * dt * np.array([math.cos(heading_mid), math.sin(heading_mid)])
+    return mid, math.atan2(math.sin(theta + omega * dt), math.cos(theta + omega * dt))
+
+
+def predict_pose(pose_c: Sequence[float], velocity: Sequence[float], dt: float, offset: float) -> np.ndarray:
+    """Pose of C ``dt`` later at the measured v and ω (a measurement ``dt`` old brought up to now);
+    ``offset``: C's distance ahead of the axle midpoint."""
+    x, y, theta = (float(q) for q in pose_c)
+    mid = np.array([x - offset * math.cos(theta), y - offset * math.sin(theta)])
+    mid, theta = _advance_midpoint(mid, theta, float(velocity[0]), float(velocity[1]), dt)
+    return np.array([mid[0] + offset * math.cos(theta), mid[1] + offset * math.sin(theta), theta])
 
 
 class OdometrySource:

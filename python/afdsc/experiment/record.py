@@ -52,6 +52,8 @@ class RunRecord:
     scan_fold_ms: List[float] = field(default_factory=list)
     #: when the reference first ran 5 cm from the route the first replan replaced
     leaves_route_t: Optional[float] = None
+    #: over the link: the IMU's mean yaw rate at rest before the run, rad/s, the odometry's starting gyro bias
+    gyro_bias: Optional[float] = None
 
     def errors(self) -> np.ndarray:
         e = self.true_pose - self.ref_pose
@@ -133,6 +135,8 @@ class RunRecord:
             out["scheduling"] = self.scheduling
         if self.stopped is not None:
             out["stopped"] = self.stopped
+        if self.gyro_bias is not None:
+            out["gyro_bias_at_rest_rad_s"] = self.gyro_bias
         return out
 
 

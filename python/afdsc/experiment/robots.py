@@ -4,12 +4,15 @@ board over the serial link.
 
 from __future__ import annotations
 
+import math
+import time
 from typing import Callable, Optional, Sequence, Tuple
 
 import numpy as np
 
 from afdsc.contract import ROOM_EXPERIMENT_CONTRACT
 from afdsc.experiment.loop import RobotState
+from afdsc.experiment.odometry import Odometry, OdometryConfig, OdometrySource
 
 
 class SimulatedRobot:
@@ -66,10 +69,11 @@ class SimulatedRobot:
 
 class SerialRobot:
     """The robot behind a :class:`afdsc.link.robot_io.RobotLink`: encoders and IMU in (no pose: the loop
-    wraps this in :class:`afdsc.experiment.odometry.OdometrySource`), wheel torques out. ``truth()``, when given, returns
-    the emulated plant's true pose of C (metrics, lidar and collision checks, never control), else None."""
+    wraps this in :class:`afdsc.experiment.odometry.OdometrySource`), wheel torques out. ``truth(board_us)``, when
+    given, returns the emulated plant's true pose of C when the board's clock read ``board_us`` (the telemetry's
+    stamp: metrics and collision checks, never control), else None."""
 
-    def __init__(self, link, truth: Optional[Callable[[], Optional[np.ndarray]]] = None):
+    def __init__(self, link, truth: Optional[Callable[[int], Optional[np.ndarray]]] = None):
         from afdsc.link import protocol
 
         self.link = link
@@ -81,6 +85,7 @@ class SerialRobot:
         self._board_t = 0.0
         self._last_board_us: Optional[int] = None
         self._epoch = 0
+        self._offset: Optional[float] = None  # our clock minus the board's, at the fastest frame seen
 
     def read(self) -> RobotState:
         sample = self.link.latest_telemetry()
@@ -90,27 +95,104 @@ class SerialRobot:
         raw = np.array([tm.encoder_right, tm.encoder_left], dtype=np.int64)
         if sample.board_epoch != self._epoch:  # the board reset: its counters and clock restarted from zero,
             self._epoch = sample.board_epoch  # so re-base both (the motion during the reset itself is lost)
-            self._raw = self._last_board_us = None
+            self._raw = self._last_board_us = self._offset = None
         if self._counts is None:
             self._counts = np.zeros(2)
         elif self._raw is not None:  # unwrap the board's int32 counters
             self._counts = self._counts + np.array([self._delta(int(raw[i]), int(self._raw[i])) for i in range(2)])
         self._raw = raw
+        step = 0.0
         if self._last_board_us is not None:
-            step = (tm.board_time_us - self._last_board_us) % _board_modulo()
-            self._board_t += step * 1e-6
+            step = ((tm.board_time_us - self._last_board_us) % _board_modulo()) * 1e-6
+            self._board_t += step
         self._last_board_us = tm.board_time_us
-        true_pose = None if self.truth is None else self.truth()
+        # When the board measured this, on our clock: its own time plus the smallest offset seen (the fastest
+        # frame's transfer), let grow by a crystal's drift. A frame that waited in the pty, or behind a reader
+        # the scheduler held back, is older than its arrival says, and the loop predicts over all of it.
+        offset = float(sample.received_at) - self._board_t
+        self._offset = offset if self._offset is None else min(self._offset + _CLOCK_DRIFT * step, offset)
+        age = max(float(sample.age), time.perf_counter() - (self._board_t + self._offset))
+        true_pose = None if self.truth is None else self.truth(tm.board_time_us)
         return RobotState(
             t=self._board_t,
             wheel_counts=self._counts.copy(),
             yaw_rate=float(tm.yaw_rate),
-            age=float(sample.age),
+            age=age,
             true_pose=true_pose,
         )
 
     def send(self, wheel_torque: np.ndarray) -> None:
         self.link.send_wheel_command(float(wheel_torque[0]), float(wheel_torque[1]))
+
+    def wait_for_telemetry(self, url: str, timeout: float = 2.0) -> None:
+        """Commands zero until the board's first telemetry arrives; RuntimeError after ``timeout`` s."""
+        deadline = time.monotonic() + timeout
+        while self.link.latest_telemetry() is None and time.monotonic() < deadline:
+            self.link.send_wheel_command(0.0, 0.0)
+            time.sleep(0.005)
+        if self.link.latest_telemetry() is None:
+            raise RuntimeError(f"serial: no telemetry from {url} within {timeout:g} s")
+
+    def odometry(
+        self, calibration: float, start: Sequence[float], offset: float, nominal_dt: float
+    ) -> Tuple[OdometrySource, Optional[float]]:
+        """The loop's state source: this robot through :class:`OdometrySource` from the map pose ``start`` of C,
+        the gyro's bias first measured at rest for ``calibration`` s (0: none, returned as None). A Ctrl-C
+        meanwhile latches the board's emergency stop, as the loop's would, and propagates."""
+        bias = None
+        if calibration:
+            try:
+                bias, _ = self.yaw_rate_at_rest(calibration)
+            except KeyboardInterrupt:
+                self.link.emergency_stop()
+                raise
+        odometry = Odometry(OdometryConfig(offset=offset), start, bias or 0.0)
+        return OdometrySource(self, odometry, nominal_dt), bias
+
+    def link_counters(self) -> dict:
+        """The link's counters as a plain dict (summary.json's ``link``)."""
+        stats = self.link.stats()
+        return dict(vars(stats)) if hasattr(stats, "__dict__") else dict(stats._asdict())
+
+    def yaw_rate_at_rest(self, duration: float, period: float = 0.002) -> Tuple[float, int]:
+        """Holds the robot still (a zero command every ``period``, which also feeds the board's watchdog) for
+        ``duration`` s and returns the mean IMU yaw rate over that time's telemetry frames, and their count: the
+        gyro's bias, which the odometry then starts from instead of learning it on the move. Raises
+        ``RuntimeError`` when the wheels turned meanwhile (the robot was pushed: the mean would hold the turn)."""
+        from afdsc.link import protocol
+
+        rates: list = []
+        first = last = None
+        seen_us = None
+        deadline = time.monotonic() + duration
+        while time.monotonic() < deadline:
+            self.link.send_wheel_command(0.0, 0.0)
+            sample = self.link.latest_telemetry()
+            if sample is not None and sample.telemetry.board_time_us != seen_us:
+                tm = sample.telemetry
+                seen_us = tm.board_time_us
+                counts = (tm.encoder_right, tm.encoder_left)
+                first = counts if first is None else first
+                last = counts
+                if math.isfinite(tm.yaw_rate):
+                    rates.append(float(tm.yaw_rate))
+            time.sleep(period)
+        if not rates:
+            raise RuntimeError(f"serial: no IMU yaw rate in {duration:g} s at rest")
+        moved = max(abs(protocol.encoder_delta(int(b), int(a))) for a, b in zip(first, last))
+        if moved > _REST_TICKS:
+            raise RuntimeError(
+                f"gyro calibration: the wheels turned {moved} encoder ticks while the robot should stand still; "
+                "keep it still for the first second"
+            )
+        return float(np.mean(rates)), len(rates)
+
+
+#: how fast the board's crystal may run against ours (100 ppm), for following its clock
+_CLOCK_DRIFT = 1e-4
+
+#: encoder ticks a wheel may move while the robot stands for the gyro's calibration (a tick is 31 µm of rim)
+_REST_TICKS = 2
 
 
 def _board_modulo() -> int:

@@ -36,14 +36,12 @@ from typing import Dict, List, Optional, Sequence, Tuple
 
 import numpy as np
 
-import afdsc
 from afdsc.common.realtime import fifo, switch_interval
-from afdsc.control.presets import wheel_grip_torque
 from afdsc.experiment.config import MissionConfig
+from afdsc.experiment.control import ControlFeed, room_controller
 from afdsc.experiment.live import tee
 from afdsc.experiment.log_mcap import DeferredLog, McapLog, decimate_path
 from afdsc.experiment.loop import DeadlineStats, FixedRateLoop, LoopConfig, RobotState
-from afdsc.experiment.odometry import Odometry, OdometryConfig, OdometrySource
 from afdsc.experiment.record import RunRecord, footprint_clearance, leaves_route_time
 from afdsc.experiment.robots import SerialRobot, SimulatedRobot
 from afdsc.experiment.room import RoomScenario
@@ -110,6 +108,7 @@ class MissionRun:
         self.guard = None
         self.history: Optional[PoseHistory] = None
         self._last_scan_stamp = -math.inf
+        self.feed = ControlFeed(self.offset)
 
     # -- planning ----------------------------------------------------------------------------------
     def centre_of(self, pose_c: Sequence[float]) -> Tuple[float, float]:
@@ -264,13 +263,17 @@ class MissionRun:
         if self.end_tick is not None or t > self.track.end_time + self.config.timeout_margin:
             return None
         q_d, qd_dot, qd_ddot = self.track.at(tick)
-        torque = self.controller.step(state.pose, state.velocity, q_d, qd_dot, qd_ddot)
+        pose, periods = self.feed(tick, state)
+        torque = self.controller.step(pose, state.velocity, q_d, qd_dot, qd_ddot, periods=periods)
         truth = state.true_pose if state.true_pose is not None else state.pose
         s = self.samples
         s["t"].append(t)
         s["true"].append(np.array(truth, float))
         s["measured"].append(np.array(state.pose, float))
-        s["ref"].append(q_d.copy())
+        # the truth and the estimate hold when the measurement was taken: the reference of that instant
+        s["ref"].append(
+            (self.track.at(max(0, int(round((t - state.age) / self.config.ts))))[0] if state.age else q_d).copy()
+        )
         s["torque"].append(np.array(torque, float))
         if self.history is not None:  # the estimate holds at the telemetry's arrival, ``age`` ago
             self.history.record(time.perf_counter() - state.age, state.pose)
@@ -392,15 +395,6 @@ class _Done:
         return self.value
 
 
-def _controller(config: MissionConfig):
-    """``Controller()`` defaults at the run's control period, its torque capped at ``grip_utilisation`` of the
-    nominal robot's wheel grip (see :class:`MissionConfig`)."""
-    if config.grip_utilisation is None:
-        return afdsc.Controller(ts=config.ts)
-    grip = wheel_grip_torque(afdsc.Controller().robot)
-    return afdsc.Controller(ts=config.ts, torque_limit=config.grip_utilisation * grip)
-
-
 def run_simulated(
     config: MissionConfig,
     room: RoomScenario,
@@ -412,7 +406,7 @@ def run_simulated(
     """One run in simulated time against the simulator's plant; ``live`` (an experiment.live publisher) gets
     every message the log gets, as the run goes."""
     log = tee(log, live)
-    mission = MissionRun(config, room, _controller(config), log, log_t0, progress)
+    mission = MissionRun(config, room, room_controller(config), log, log_t0, progress)
     mission.initial_plan()
     if log is not None:
         log.occupancy_grid(log_t0, room.known.data, room.resolution, room.origin, topic="/map")
@@ -460,6 +454,7 @@ def run_serial(
         )
     scans = None
     stopped: Optional[str] = None
+    gyro_bias: Optional[float] = None
     try:
         if emulator is not None:
             url = emulator.start().url
@@ -475,15 +470,11 @@ def run_serial(
         with RobotLink(url, LinkConfig(realtime_priority=config.realtime_priority)) as link:
             if not link.connected:
                 link.open()
-            deadline = time.monotonic() + 2.0
-            while link.latest_telemetry() is None and time.monotonic() < deadline:
-                link.send_wheel_command(0.0, 0.0)
-                time.sleep(0.005)
-            if link.latest_telemetry() is None:
-                raise RuntimeError(f"serial: no telemetry from {url} within 2 s")
+            robot = SerialRobot(link, None if emulator is None else emulator.true_pose)
+            robot.wait_for_telemetry(url)
             # the loop's thread records log calls; they are encoded and written after the loop (see DeferredLog)
             deferred = None if log is None else DeferredLog(log)
-            mission = MissionRun(config, room, _controller(config), tee(deferred, live), log_t0, progress)
+            mission = MissionRun(config, room, room_controller(config), tee(deferred, live), log_t0, progress)
             mission.initial_plan()
             if log is not None:
                 log.occupancy_grid(log_t0, room.known.data, room.resolution, room.origin, topic="/map")
@@ -494,9 +485,6 @@ def run_serial(
 
                 mission.scan_source, mission.history = scans, PoseHistory()
                 mission.guard = DeviceGuard(link, scans)
-            robot = SerialRobot(link, None if emulator is None else emulator.true_pose)
-            odometry = Odometry(OdometryConfig(offset=mission.offset), room.start)
-            source = OdometrySource(robot, odometry, config.ts)
             from concurrent.futures import ThreadPoolExecutor
 
             if config.sensing_worker == "process":
@@ -507,6 +495,8 @@ def run_serial(
             try:
                 scheduler = fifo(config.realtime_priority)
                 with worker, switch_interval(config.switch_interval), scheduler:
+                    # last before the loop, so the robot stands still up to its first tick
+                    source, gyro_bias = robot.odometry(config.gyro_calibration, room.start, mission.offset, config.ts)
                     mission.worker = worker
                     loop = FixedRateLoop(source, robot, mission, LoopConfig(rate_hz=config.rate_hz, realtime=True))
                     if scans is None:  # as before: a Ctrl-C propagates (the loop has sent its zero)
@@ -517,14 +507,11 @@ def run_serial(
             finally:
                 if deferred is not None:
                     deferred.flush()
-            link_stats = link.stats()
-            link_counters = (
-                {k: v for k, v in vars(link_stats).items()}
-                if hasattr(link_stats, "__dict__")
-                else dict(link_stats._asdict())
-            )
+            link_counters = robot.link_counters()
             if scans is not None:
                 link_counters["lidar"] = scans.stats()
+            if emulator is not None:  # metrics that fell back to the latest truth, not the telemetry's own
+                link_counters["truth_fallbacks"] = emulator.truth_fallbacks
     finally:
         if scans is not None:
             scans.close()
@@ -545,4 +532,5 @@ def run_serial(
         )
     record = mission.record(stats, source_text, link=link_counters, scheduling=scheduling)
     record.stopped = stopped
+    record.gyro_bias = gyro_bias
     return record

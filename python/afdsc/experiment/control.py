@@ -1,0 +1,54 @@
+"""The room's controller and what it is fed each tick.
+
+Over the serial link a tick's measurement is older than the tick (the frame's transfer, a reader the scheduler
+held back) and a late loop skips releases. :class:`ControlFeed` brings the measured pose up to the tick at the
+measured v and ω, and tells the controller how many periods have passed since its previous step, so its
+estimator dead-reckons the ones it missed instead of falling behind by v·Ts for each. In simulated time the
+measurement is the tick's own and every step is one period, so the feed changes nothing there.
+"""
+
+from __future__ import annotations
+
+from typing import Optional, Tuple
+
+import numpy as np
+
+import afdsc
+from afdsc.control.presets import wheel_grip_torque
+from afdsc.experiment.config import MissionConfig
+from afdsc.experiment.loop import RobotState
+from afdsc.experiment.odometry import predict_pose
+
+#: the furthest a measurement is brought forward, s (staler telemetry stops the run: the link's stale limit)
+MAX_PREDICTION = 0.1
+#: the controller's bound on periods per step (afdsc.Controller.step)
+MAX_LATE_PERIODS = 1000
+
+
+def room_controller(config: MissionConfig):
+    """``Controller()`` defaults at the run's control period, its torque capped at ``grip_utilisation`` of the
+    nominal robot's wheel grip (see :class:`MissionConfig`)."""
+    if config.grip_utilisation is None:
+        return afdsc.Controller(ts=config.ts)
+    grip = wheel_grip_torque(afdsc.Controller().robot)
+    return afdsc.Controller(ts=config.ts, torque_limit=config.grip_utilisation * grip)
+
+
+class ControlFeed:
+    """Per tick: the pose to control with (the measurement brought up to the tick by its ``age``) and the
+    periods since the previous step. ``offset``: point C's distance ahead of the axle midpoint."""
+
+    def __init__(self, offset: float):
+        self.offset = offset
+        self._last_tick: Optional[int] = None
+
+    def __call__(self, tick: int, state: RobotState) -> Tuple[np.ndarray, int]:
+        pose = state.pose
+        if state.age > 0:
+            pose = predict_pose(state.pose, state.velocity, min(state.age, MAX_PREDICTION), self.offset)
+        periods = 1 if self._last_tick is None else min(max(1, tick - self._last_tick), MAX_LATE_PERIODS)
+        self._last_tick = tick
+        return pose, periods
+
+
+__all__ = ["ControlFeed", "MAX_LATE_PERIODS", "MAX_PREDICTION", "room_controller"]
