@@ -102,11 +102,15 @@ def _advance_midpoint(mid: np.ndarray, theta: float, v: float, omega: float, dt:
 
 def predict_pose(pose_c: Sequence[float], velocity: Sequence[float], dt: float, offset: float) -> np.ndarray:
     """Pose of C ``dt`` later at the measured v and ω (a measurement ``dt`` old brought up to now);
-    ``offset``: C's distance ahead of the axle midpoint."""
+    ``offset``: C's distance ahead of the axle midpoint. The step of :func:`_advance_midpoint`, in scalars:
+    it runs every tick of a serial run."""
     x, y, theta = (float(q) for q in pose_c)
-    mid = np.array([x - offset * math.cos(theta), y - offset * math.sin(theta)])
-    mid, theta = _advance_midpoint(mid, theta, float(velocity[0]), float(velocity[1]), dt)
-    return np.array([mid[0] + offset * math.cos(theta), mid[1] + offset * math.sin(theta), theta])
+    v, omega = float(velocity[0]), float(velocity[1])
+    heading_mid = theta + 0.5 * omega * dt
+    turned = theta + omega * dt
+    mx = x - offset * math.cos(theta) + v * dt * math.cos(heading_mid)
+    my = y - offset * math.sin(theta) + v * dt * math.sin(heading_mid)
+    return np.array([mx + offset * math.cos(turned), my + offset * math.sin(turned), turned])
 
 
 class OdometrySource:

@@ -118,21 +118,29 @@ class SharedTruth:
 
     def at(self, board_us: int) -> Optional[np.ndarray]:
         """The true pose the pass stamped ``board_us`` on the board's clock published (the newest such, as a
-        board reset restarts the clock), or None when the ring holds none (not published yet, or overwritten)."""
+        board reset restarts the clock), or None when the ring holds none (not published yet, or overwritten).
+        Searched from the newest pass back: the host asks for a frame's truth while it is fresh, a few
+        passes old, so a lookup reads a handful of slots."""
         ring = self._ring
         if ring is None:
             return None
-        for _ in range(self.RETRIES):
-            hits = np.nonzero(ring[:, 2] == float(board_us))[0]
-            if not len(hits):
+        target = float(board_us)
+        newest = int(self._view[0] // 2.0)  # the header counts 2 per publication: the newest seq written
+        for seq in range(newest, max(0, newest - self.RING), -1):
+            slot = ring[seq % self.RING]
+            for _ in range(self.RETRIES):
+                before = slot[0]
+                if before % 2.0 == 0.0:
+                    values = slot.tolist()
+                    if slot[0] == before:
+                        break
+                self.torn_reads += 1
+            else:
                 return None
-            row = int(hits[np.argmax(ring[hits, 1])])
-            before = ring[row, 0]
-            if before % 2.0 == 0.0:
-                values = ring[row].copy()
-                if ring[row, 0] == before and values[2] == float(board_us):
-                    return values[3:6]
-            self.torn_reads += 1
+            if values[1] != seq:  # overwritten by a newer pass, or never written: nothing older is left
+                return None
+            if values[2] == target:
+                return np.array(values[3:6])
         return None
 
 
