@@ -36,7 +36,8 @@ class MissionConfig:
     ``switch_interval``: ``sys.setswitchinterval`` while the loop runs (None: Python's 5 ms, which showed
     as 5–7 ms loop stalls whenever another thread of the process ran Python at the wrong moment);
     ``realtime_priority``: SCHED_FIFO priority (1–99) of the loop's and the link reader's threads while the
-    loop runs (needs root or CAP_SYS_NICE; refused: a warning, and the run goes on without).
+    loop runs, and one below it for the sensing worker (needs root or CAP_SYS_NICE; refused: a warning, and the
+    run goes on without).
 
     ``grip_utilisation``: the wheel torque the controller may command is this share of what a driven wheel of
     the nominal robot transmits on the design floor (μ N_w r of the controller's traction model: 1.88 N·m at

@@ -488,7 +488,7 @@ def run_serial(
             from concurrent.futures import ThreadPoolExecutor
 
             if config.sensing_worker == "process":
-                worker = sensing_process(mission.sensing)
+                worker = sensing_process(mission.sensing, config.realtime_priority)
                 mission.worker_is_process = True
             else:
                 worker = ThreadPoolExecutor(max_workers=1, thread_name_prefix="afdsc-sense")

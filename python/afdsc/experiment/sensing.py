@@ -179,10 +179,14 @@ class Sensing:
 _worker_sensing: Optional[Sensing] = None
 
 
-def _worker_init(sensing: Sensing) -> None:
+def _worker_init(sensing: Sensing, realtime_priority: Optional[int] = None) -> None:
     import signal
 
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C reaches the process group: the parent shuts us down
+    if realtime_priority is not None:
+        from afdsc.common.realtime import set_realtime_priority
+
+        set_realtime_priority(realtime_priority)
     global _worker_sensing
     _worker_sensing = sensing
 
@@ -195,14 +199,19 @@ def _worker_ready() -> bool:
     return _worker_sensing is not None
 
 
-def sensing_process(sensing: Sensing):
+def sensing_process(sensing: Sensing, realtime_priority: Optional[int] = None):
     """A one-process pool (spawned: the parent runs threads) holding ``sensing``, started and warmed up, so
-    the interpreter start and the imports are not paid inside the real-time loop."""
+    the interpreter start and the imports are not paid inside the real-time loop. ``realtime_priority``: the
+    worker runs under SCHED_FIFO one below it (in the normal class a real-time run's four FIFO threads on two
+    cores left it a replan of 5–18 ms against its own 1.4 ms; one below, it never preempts the loop)."""
     import multiprocessing
     from concurrent.futures import ProcessPoolExecutor
 
     pool = ProcessPoolExecutor(
-        max_workers=1, mp_context=multiprocessing.get_context("spawn"), initializer=_worker_init, initargs=(sensing,)
+        max_workers=1,
+        mp_context=multiprocessing.get_context("spawn"),
+        initializer=_worker_init,
+        initargs=(sensing, None if realtime_priority is None else max(1, realtime_priority - 1)),
     )
     try:
         if not pool.submit(_worker_ready).result(timeout=120):
