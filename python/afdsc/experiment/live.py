@@ -25,6 +25,7 @@ The server listens on ``127.0.0.1`` unless told otherwise (anyone who reaches th
 from __future__ import annotations
 
 import math
+import os
 import queue
 import time
 from typing import Any, Callable, Dict, Optional, Sequence, Tuple
@@ -210,8 +211,15 @@ class LiveView:
 _DRAIN = "drain"
 
 
+#: how much lower than the run's processes the live view's child runs (``os.nice``)
+LIVE_NICENESS = 10
+
+
 def _serve(batches, ready, counts, drained, host: str, port: int, epoch_ns: int, name: str) -> None:
     """The child process: the server, and each batch published as it comes."""
+    # a viewer that falls behind drops a frame; the control loop must not: on the normal scheduler the loop's
+    # process wins the cores whenever both are runnable (under SCHED_FIFO it outranks this anyway)
+    os.nice(LIVE_NICENESS)
     try:
         publisher = _Publisher(host, port, epoch_ns, name)
     except Exception as exc:  # the SDK raises its own error type for a port in use or a bad address
