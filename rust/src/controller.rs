@@ -756,25 +756,13 @@ impl Controller {
         ref_velocity: [f64; 3],
         ref_accel: Option<[f64; 3]>,
     ) -> Result<[f64; 2], ParameterError> {
-        self.step_imu(pose, velocity, ref_pose, ref_velocity, ref_accel, None)
+        self.step_with(pose, velocity, ref_pose, ref_velocity, ref_accel, None, 1)
     }
 
-    /// [`Controller::step`] with an IMU's yaw rate (rad/s) where there is one, fused by the estimator.
-    pub fn step_imu(
-        &mut self,
-        pose: [f64; 3],
-        velocity: [f64; 2],
-        ref_pose: [f64; 3],
-        ref_velocity: [f64; 3],
-        ref_accel: Option<[f64; 3]>,
-        yaw_rate: Option<f64>,
-    ) -> Result<[f64; 2], ParameterError> {
-        self.step_late(pose, velocity, ref_pose, ref_velocity, ref_accel, yaw_rate, 1)
-    }
-
-    /// [`Controller::step_imu`] `periods` control periods after the previous step (see [`Law::step`]).
+    /// [`Controller::step`] with an IMU's yaw rate (rad/s) where there is one, fused by the estimator, and
+    /// the control periods since the previous step (1 on time; see [`Law::step`]).
     #[allow(clippy::too_many_arguments)]
-    pub fn step_late(
+    pub fn step_with(
         &mut self,
         pose: [f64; 3],
         velocity: [f64; 2],
@@ -827,7 +815,7 @@ mod tests {
             k += if step == 200 { late } else { 1 };
             let pose = [v * ts * k as f64, 0.0, 0.0];
             let p = if step == 200 { periods } else { 1 };
-            c.step_late(pose, [v, 0.0], pose, [v, 0.0, 0.0], None, None, p).unwrap();
+            c.step_with(pose, [v, 0.0], pose, [v, 0.0, 0.0], None, None, p).unwrap();
         }
         pose_estimate_x(&c) - v * ts * k as f64
     }

@@ -555,7 +555,7 @@ impl Controller {
         periods: i64,
     ) -> PyResult<Bound<'py, PyArray1<f64>>> {
         let ref_accel = ref_accel.map(|a| vector::<3>("ref_accel", a)).transpose()?;
-        let torque = self.inner.step_late(
+        let torque = self.inner.step_with(
             vector::<3>("pose", pose)?,
             vector::<2>("velocity", velocity)?,
             vector::<3>("ref_pose", ref_pose)?,
