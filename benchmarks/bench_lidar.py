@@ -4,7 +4,7 @@ emulator's ray casting, and the 1 kHz loop's deadline misses with and without th
     python benchmarks/bench_lidar.py              # the micro figures (a few seconds)
     python benchmarks/bench_lidar.py --demo 3     # + 3 serial runs with both emulators, with and without --live
     python benchmarks/bench_lidar.py --demo 3 --realtime-priority 10   # the same under SCHED_FIFO
-    python benchmarks/bench_lidar.py --demo 3 --client-nice 19   # the client as if on another machine
+    python benchmarks/bench_lidar.py --demo 3 --client-idle   # the client as if on another machine
 
 Prints medians of repeats; the demo comparison alternates the two modes so that a change of load hits both.
 """
@@ -40,11 +40,9 @@ def main() -> None:
         "--realtime-priority", type=int, default=None, metavar="N", help="the demo runs' SCHED_FIFO priority"
     )
     parser.add_argument(
-        "--client-nice",
-        type=int,
-        default=0,
-        metavar="N",
-        help="the live view's client at os.nice(N), standing for the Foxglove app on another machine (default 0)",
+        "--client-idle",
+        action="store_true",
+        help="the live view's client under SCHED_IDLE, standing for the Foxglove app on another machine",
     )
     args = parser.parse_args()
     print(f"load average {os.getloadavg()[0]:.2f} {os.getloadavg()[1]:.2f} {os.getloadavg()[2]:.2f}")
@@ -145,18 +143,21 @@ def main() -> None:
         print(f"| {what} | {value:.2f} | {unit} |")
 
     if args.demo:
-        demo_comparison(args.demo, args.realtime_priority, args.client_nice)
+        demo_comparison(args.demo, args.realtime_priority, args.client_idle)
 
 
-def _subscribe(url: str, stop, count, niceness: int = 0) -> None:
-    """A Foxglove client (websockets, foxglove.sdk.v1) subscribing to every channel, counting messages; at
-    ``niceness`` (``os.nice``) to stand for an app on another machine, which takes no core from the robot."""
+def _subscribe(url: str, stop, count, idle: bool = False) -> None:
+    """A Foxglove client (websockets, foxglove.sdk.v1) subscribing to every channel, counting messages; ``idle``:
+    under SCHED_IDLE, standing for an app on another machine, which takes no core from the robot."""
     import asyncio
     import json
 
     import websockets
 
-    os.nice(niceness)
+    if idle:
+        from afdsc.experiment.live import run_when_idle
+
+        run_when_idle()
 
     async def run():
         async with websockets.connect(url, subprotocols=["foxglove.sdk.v1"], max_size=None) as ws:
@@ -178,19 +179,19 @@ def _subscribe(url: str, stop, count, niceness: int = 0) -> None:
     asyncio.run(run())
 
 
-def subscriber(url: str, stop, niceness: int = 0):
+def subscriber(url: str, stop, idle: bool = False):
     """The client in a process of its own, as the Foxglove app is (a client thread in the loop's process would
     measure its own decoding, not the live view's cost). Returns (process, message count)."""
     import multiprocessing
 
     context = multiprocessing.get_context("spawn")
     count = context.Value("q", 0)
-    process = context.Process(target=_subscribe, args=(url, stop, count, niceness), daemon=True)
+    process = context.Process(target=_subscribe, args=(url, stop, count, idle), daemon=True)
     process.start()
     return process, count
 
 
-def demo_comparison(repeats: int, realtime_priority=None, client_niceness: int = 0) -> None:
+def demo_comparison(repeats: int, realtime_priority=None, client_idle: bool = False) -> None:
     import multiprocessing
 
     from afdsc.experiment.config import MissionConfig
@@ -198,14 +199,14 @@ def demo_comparison(repeats: int, realtime_priority=None, client_niceness: int =
     from afdsc.experiment.live import LiveView
 
     room = load_room()
-    client = "a client subscribed to every topic" + (f" at nice {client_niceness}" if client_niceness else "")
+    client = "a client subscribed to every topic" + (" under SCHED_IDLE" if client_idle else "")
     modes = ("without --live", f"with --live, {client}")
     results = {mode: [] for mode in modes}
     for k in range(repeats):
         for mode in modes if k % 2 == 0 else modes[::-1]:
             live = LiveView(port=0) if mode != modes[0] else None
             stop = multiprocessing.get_context("spawn").Event()
-            client = subscriber(live.url, stop, client_niceness) if live is not None else None
+            client = subscriber(live.url, stop, client_idle) if live is not None else None
             try:
                 with tempfile.TemporaryDirectory() as out:
                     summary = run_demo(

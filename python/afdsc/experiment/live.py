@@ -211,15 +211,21 @@ class LiveView:
 _DRAIN = "drain"
 
 
-#: how much lower than the run's processes the live view's child runs (``os.nice``)
-LIVE_NICENESS = 10
+def run_when_idle() -> None:
+    """The calling process under SCHED_IDLE (any process may lower itself), or at nice 19 where there is none."""
+    try:
+        os.sched_setscheduler(0, os.SCHED_IDLE, os.sched_param(0))
+    except (AttributeError, OSError):
+        os.nice(19)
 
 
 def _serve(batches, ready, counts, drained, host: str, port: int, epoch_ns: int, name: str) -> None:
     """The child process: the server, and each batch published as it comes."""
-    # a viewer that falls behind drops a frame; the control loop must not: on the normal scheduler the loop's
-    # process wins the cores whenever both are runnable (under SCHED_FIFO it outranks this anyway)
-    os.nice(LIVE_NICENESS)
+    # a viewer that falls behind drops a frame; the control loop must not. SCHED_IDLE runs this only on a core
+    # nobody else wants, and gives it up at once: at nice 10 a batch's burst of building and sending (right after
+    # each 50 ms hand-over) still held a core for a scheduler slice when the loop woke, and tripled the loop's
+    # misses in the 5 ms after a hand-over. Under SCHED_FIFO the loop outranks it anyway.
+    run_when_idle()
     try:
         publisher = _Publisher(host, port, epoch_ns, name)
     except Exception as exc:  # the SDK raises its own error type for a port in use or a bad address
