@@ -9,7 +9,7 @@ publishing run in a child process (spawned). A call in the loop copies its array
 ``period`` (50 ms) the list goes to the child as one batch on a bounded queue (``put_nowait``); what does not fit
 (more than ``queue_size`` messages pending, or a queue full of batches) is dropped and counted (``dropped``).
 The child builds no message for a channel that no client subscribes to (bar the map, costmap and paths, kept
-for late subscribers). With the publisher as a thread of the loop's process instead, its building of messages
+for late subscribers), and runs under SCHED_IDLE: only on a core nobody else wants. With the publisher as a thread of the loop's process instead, its building of messages
 took the GIL often enough to double the loop's deadline misses while a client watched (BENCHMARKS.md, "Lidar
 path").
 
