@@ -12,6 +12,7 @@ import sys
 import time
 
 import numpy as np
+import pytest
 from helpers import wait_for
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
@@ -44,6 +45,12 @@ def test_the_room_run_over_both_emulated_devices(tmp_path):
     assert run["reached_goal"] is True and run["collisions"] == 0
     lidar = run["link"]["lidar"]
     assert lidar["health"] == "GOOD" and lidar["revolutions"] >= 10 and lidar["resyncs"] == 0
+    # the emulated gyro reads 1 mrad/s at rest (noise 2 mrad/s per reading, ~450 readings in the second at rest);
+    # started from it, the odometry stays within millimetres of the truth compared at the telemetry's instant
+    assert run["gyro_bias_at_rest_rad_s"] == pytest.approx(1e-3, abs=4e-4)
+    error = run["pose_estimate_error"]
+    assert error["x_e"] < 5e-3 and error["y_e"] < 5e-3 and error["theta_e"] < 5e-3, error
+    assert run["link"]["truth_fallbacks"] <= 10  # (a loaded machine may read a frame whose pass is not in yet)
     counts, last = _read_mcap(tmp_path / "run.mcap")
     scans = counts["/A/run1/scan"]
     # at most one per revolution; a sweep that comes while the worker still folds the previous one waits for

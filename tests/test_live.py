@@ -7,6 +7,7 @@ from __future__ import annotations
 import asyncio
 import base64
 import json
+import os
 import struct
 import threading
 
@@ -119,6 +120,14 @@ def test_a_websocket_client_receives_every_topic_of_a_run(tmp_path):
     assert odom_count > 100
     torque = json.loads(client.messages["/wheel_torque"][1])
     assert set(torque) == {"timestamp", "right", "left"}
+
+
+def test_the_live_views_process_runs_only_on_idle_cores():
+    live = LiveView(port=0)
+    try:
+        assert os.sched_getscheduler(live._process.pid) == os.SCHED_IDLE
+    finally:
+        live.close()
 
 
 def test_a_full_queue_drops_instead_of_blocking():
