@@ -88,28 +88,29 @@ class Odometry:
         else:
             self.bias += min(1.0, dt / cfg.bias_time_constant) * ((yaw_rate - omega_enc) - self.bias)
             omega = cfg.gyro_weight * (yaw_rate - self.bias) + (1.0 - cfg.gyro_weight) * omega_enc
-        self.mid, self.theta = _advance_midpoint(self.mid, self.theta, v, omega, dt)
+        mx, my, theta = _advance_midpoint(self.mid[0], self.mid[1], self.theta, v, omega, dt)
+        self.mid = np.array([mx, my])
+        self.theta = math.atan2(math.sin(theta), math.cos(theta))
         self.velocity = np.array([v, omega])
         return self.pose
 
 
-def _advance_midpoint(mid: np.ndarray, theta: float, v: float, omega: float, dt: float) -> Tuple[np.ndarray, float]:
-    """The unicycle over ``dt`` at constant v and ω: the axle midpoint along the mid-period heading."""
+def _advance_midpoint(
+    mx: float, my: float, theta: float, v: float, omega: float, dt: float
+) -> Tuple[float, float, float]:
+    """The unicycle over ``dt`` at constant v and ω: the axle midpoint along the mid-period heading (scalars:
+    the prediction runs every tick of a serial run); the heading is not wrapped."""
     heading_mid = theta + 0.5 * omega * dt
-    mid = mid + v * dt * np.array([math.cos(heading_mid), math.sin(heading_mid)])
-    return mid, math.atan2(math.sin(theta + omega * dt), math.cos(theta + omega * dt))
+    return mx + v * dt * math.cos(heading_mid), my + v * dt * math.sin(heading_mid), theta + omega * dt
 
 
 def predict_pose(pose_c: Sequence[float], velocity: Sequence[float], dt: float, offset: float) -> np.ndarray:
     """Pose of C ``dt`` later at the measured v and ω (a measurement ``dt`` old brought up to now);
-    ``offset``: C's distance ahead of the axle midpoint. The step of :func:`_advance_midpoint`, in scalars:
-    it runs every tick of a serial run."""
+    ``offset``: C's distance ahead of the axle midpoint."""
     x, y, theta = (float(q) for q in pose_c)
-    v, omega = float(velocity[0]), float(velocity[1])
-    heading_mid = theta + 0.5 * omega * dt
-    turned = theta + omega * dt
-    mx = x - offset * math.cos(theta) + v * dt * math.cos(heading_mid)
-    my = y - offset * math.sin(theta) + v * dt * math.sin(heading_mid)
+    mx, my, turned = _advance_midpoint(
+        x - offset * math.cos(theta), y - offset * math.sin(theta), theta, float(velocity[0]), float(velocity[1]), dt
+    )
     return np.array([mx + offset * math.cos(turned), my + offset * math.sin(turned), turned])
 
 
