@@ -151,16 +151,13 @@ class SerialRobot:
 
     def link_counters(self) -> dict:
         """The link's counters as a plain dict (summary.json's ``link``)."""
-        stats = self.link.stats()
-        return dict(vars(stats)) if hasattr(stats, "__dict__") else dict(stats._asdict())
+        return dict(vars(self.link.stats()))
 
     def yaw_rate_at_rest(self, duration: float, period: float = 0.002) -> Tuple[float, int]:
         """Holds the robot still (a zero command every ``period``, which also feeds the board's watchdog) for
         ``duration`` s and returns the mean IMU yaw rate over that time's telemetry frames, and their count: the
         gyro's bias, which the odometry then starts from instead of learning it on the move. Raises
         ``RuntimeError`` when the wheels turned meanwhile (the robot was pushed: the mean would hold the turn)."""
-        from afdsc.link import protocol
-
         rates: list = []
         first = last = None
         seen_us = None
@@ -179,7 +176,7 @@ class SerialRobot:
             time.sleep(period)
         if not rates:
             raise RuntimeError(f"serial: no IMU yaw rate in {duration:g} s at rest")
-        moved = max(abs(protocol.encoder_delta(int(b), int(a))) for a, b in zip(first, last))
+        moved = max(abs(self._delta(int(b), int(a))) for a, b in zip(first, last))
         if moved > _REST_TICKS:
             raise RuntimeError(
                 f"gyro calibration: the wheels turned {moved} encoder ticks while the robot should stand still; "
