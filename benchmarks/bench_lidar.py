@@ -155,7 +155,7 @@ def _subscribe(url: str, stop, count, idle: bool = False) -> None:
     import websockets
 
     if idle:
-        from afdsc.experiment.live import run_when_idle
+        from afdsc.common.realtime import run_when_idle
 
         run_when_idle()
 

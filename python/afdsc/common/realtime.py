@@ -1,5 +1,6 @@
 """Real-time scheduling of the threads that must keep their deadlines (the 1 kHz control loop, the link's
-reader, the emulated board), and the interpreter's GIL switch interval.
+reader, the emulated board), the interpreter's GIL switch interval, and the other end: a process that may
+run only on a core nobody else wants (the live view).
 
 SCHED_FIFO needs root or CAP_SYS_NICE; where it is refused the thread stays in the normal class and the
 caller is told (False), so a run goes on, with its scheduling stated in its summary.
@@ -34,6 +35,14 @@ def set_realtime_priority(priority: int) -> bool:
     except (AttributeError, OSError) as exc:  # no such API (macOS, Windows), or not permitted
         log.warning("could not set SCHED_FIFO %d: %s", priority, exc)
         return False
+
+
+def run_when_idle() -> None:
+    """The calling process under SCHED_IDLE (any process may lower itself), or at nice 19 where there is none."""
+    try:
+        os.sched_setscheduler(0, os.SCHED_IDLE, os.sched_param(0))
+    except (AttributeError, OSError):
+        os.nice(19)
 
 
 class fifo:

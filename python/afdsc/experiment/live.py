@@ -2,16 +2,16 @@
 
 :class:`LiveView` takes the same calls as :class:`afdsc.experiment.log_mcap.McapLog` (``occupancy_grid``,
 ``path``, ``odometry``, ``pose``, ``laser_scan``, ``transform``, ``wheel_torque``) and :class:`TeeLog` sends
-each call to both, so a run logs once. It is a sink (floor 1): plain arrays in, nothing of the package used.
+each call to both, so a run logs once. It is a sink (floor 1): plain arrays in; of the package it uses only the scheduling helper.
 
 **The 1 kHz loop never waits for it, and shares no GIL with it.** The server, the message building and the
 publishing run in a child process (spawned). A call in the loop copies its arrays into a list (a few µs); every
 ``period`` (50 ms) the list goes to the child as one batch on a bounded queue (``put_nowait``); what does not fit
 (more than ``queue_size`` messages pending, or a queue full of batches) is dropped and counted (``dropped``).
 The child builds no message for a channel that no client subscribes to (bar the map, costmap and paths, kept
-for late subscribers), and runs under SCHED_IDLE: only on a core nobody else wants. With the publisher as a thread of the loop's process instead, its building of messages
-took the GIL often enough to double the loop's deadline misses while a client watched (BENCHMARKS.md, "Lidar
-path").
+for late subscribers), and runs under SCHED_IDLE: only on a core nobody else wants. With the publisher as a
+thread of the loop's process instead, its building of messages took the GIL often enough to double the loop's
+deadline misses while a client watched (BENCHMARKS.md, "Lidar path").
 
 **Schemas.** The SDK's own Foxglove schemas, which it encodes natively (the ROS 2 messages of run.mcap would
 be CDR-encoded in pure Python, tens of ms per costmap, in the loop's process): ``foxglove.Grid`` for the map
@@ -25,12 +25,13 @@ The server listens on ``127.0.0.1`` unless told otherwise (anyone who reaches th
 from __future__ import annotations
 
 import math
-import os
 import queue
 import time
 from typing import Any, Callable, Dict, Optional, Sequence, Tuple
 
 import numpy as np
+
+from afdsc.common.realtime import run_when_idle
 
 TORQUE_SCHEMA = {
     "type": "object",
@@ -209,14 +210,6 @@ class LiveView:
 
 
 _DRAIN = "drain"
-
-
-def run_when_idle() -> None:
-    """The calling process under SCHED_IDLE (any process may lower itself), or at nice 19 where there is none."""
-    try:
-        os.sched_setscheduler(0, os.SCHED_IDLE, os.sched_param(0))
-    except (AttributeError, OSError):
-        os.nice(19)
 
 
 def _serve(batches, ready, counts, drained, host: str, port: int, epoch_ns: int, name: str) -> None:
