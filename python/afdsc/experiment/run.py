@@ -271,9 +271,8 @@ class MissionRun:
         s["true"].append(np.array(truth, float))
         s["measured"].append(np.array(state.pose, float))
         # the truth and the estimate hold when the measurement was taken: the reference of that instant
-        s["ref"].append(
-            (self.track.at(max(0, int(round((t - state.age) / self.config.ts))))[0] if state.age else q_d).copy()
-        )
+        measured_tick = max(0, int(round((t - state.age) / self.config.ts)))
+        s["ref"].append((q_d if measured_tick == tick else self.track.at(measured_tick)[0]).copy())
         s["torque"].append(np.array(torque, float))
         if self.history is not None:  # the estimate holds at the telemetry's arrival, ``age`` ago
             self.history.record(time.perf_counter() - state.age, state.pose)
