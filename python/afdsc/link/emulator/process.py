@@ -198,7 +198,69 @@ def _serve(
             pass
 
 
-class EmulatorProcess:
+class ChildEmulator:
+    """The lifetime both device emulators share: a spawned child that answers ``("ready", pty path)`` on a
+    pipe (or ``("error", why)``) and is stopped in order by :func:`stop_child`. ``what`` names it in errors."""
+
+    what = "emulator process"
+
+    def __init__(self, start_timeout: float = 30.0):
+        self.start_timeout = start_timeout
+        self.url: Optional[str] = None
+        self.stats: Optional[Dict[str, Any]] = None  # the emulator's counters, once stopped
+        self._process: Any = None
+        self._conn: Any = None
+
+    @property
+    def pid(self) -> Optional[int]:
+        return None if self._process is None else self._process.pid
+
+    def _spawn(self, context: Any, target: Callable[..., None], name: str, args: tuple) -> None:
+        """Starts ``target(conn, *args)`` in a child and waits for its pty; sets ``url``."""
+        self._conn, child_conn = context.Pipe()
+        self._process = context.Process(target=target, name=name, daemon=True, args=(child_conn, *args))
+        try:
+            self._process.start()
+            child_conn.close()  # only the child holds it now: its death reads as EOF here, and ours there
+            if not self._conn.poll(self.start_timeout):
+                raise RuntimeError(f"{self.what}: no pty within {self.start_timeout} s")
+            kind, value = self._conn.recv()
+            if kind != "ready":
+                raise RuntimeError(f"{self.what} failed to start: {value}")
+        except EOFError:
+            self._process.join(1.0)
+            code = self._process.exitcode
+            self.stop()
+            raise RuntimeError(f"{self.what} exited during start (exit code {code})") from None
+        except BaseException:  # Ctrl-C while spawning included: never leave the child behind
+            self.stop()
+            raise
+        self.url = value
+
+    def alive(self) -> bool:
+        return self._process is not None and self._process.is_alive()
+
+    def stop(self, timeout: float = 5.0) -> Optional[Dict[str, Any]]:
+        """Stop the child in order (its counters come back in ``stats``), else terminate, else kill. Idempotent."""
+        if self._process is None:
+            return self.stats
+        try:
+            self.stats = stop_child(self._process, self._conn, timeout) or self.stats
+        finally:
+            self._process = self._conn = None
+        return self.stats
+
+    def __enter__(self):
+        return self.start()
+
+    def __exit__(self, *exc: Any) -> None:
+        self.stop()
+
+    def start(self):
+        raise NotImplementedError
+
+
+class EmulatorProcess(ChildEmulator):
     """The emulator behind a pty in a spawned child process; ``with EmulatorProcess(factory) as emu: ...``.
 
     ``plant_factory`` builds the plant in the child (it must pickle: a module-level function or a
@@ -215,48 +277,18 @@ class EmulatorProcess:
         start_timeout: float = 30.0,
         realtime_priority: Optional[int] = None,
     ):
+        super().__init__(start_timeout)
         self.plant_factory, self.config, self.faults = plant_factory, config, faults
         self.realtime_priority = realtime_priority
-        self.start_timeout = start_timeout
-        self.url: Optional[str] = None
         self.truth: Optional[SharedTruth] = None
         #: true_pose(board_us) calls that found no truth of that pass and gave the latest instead
         self.truth_fallbacks = 0
-        self.stats: Optional[Dict[str, Any]] = None  # the emulator's counters, once stopped
-        self._process: Any = None
-        self._conn: Any = None
-
-    @property
-    def pid(self) -> Optional[int]:
-        return None if self._process is None else self._process.pid
 
     def start(self) -> "EmulatorProcess":
         context = multiprocessing.get_context("spawn")
         self.truth = SharedTruth.allocate(context)
-        self._conn, child_conn = context.Pipe()
-        self._process = context.Process(
-            target=_serve,
-            name="afdsc-stm32-emulator",
-            daemon=True,
-            args=(child_conn, self.truth.buffer, self.plant_factory, self.config, self.faults, self.realtime_priority),
-        )
-        try:
-            self._process.start()
-            child_conn.close()  # only the child holds it now: its death reads as EOF here, and ours there
-            if not self._conn.poll(self.start_timeout):
-                raise RuntimeError(f"emulator process: no pty within {self.start_timeout} s")
-            kind, value = self._conn.recv()
-            if kind != "ready":
-                raise RuntimeError(f"emulator process failed to start: {value}")
-        except EOFError:
-            self._process.join(1.0)
-            code = self._process.exitcode
-            self.stop()
-            raise RuntimeError(f"emulator process exited during start (exit code {code})") from None
-        except BaseException:  # Ctrl-C while spawning included: never leave the child behind
-            self.stop()
-            raise
-        self.url = value
+        args = (self.truth.buffer, self.plant_factory, self.config, self.faults, self.realtime_priority)
+        self._spawn(context, _serve, "afdsc-stm32-emulator", args)
         return self
 
     def true_pose(self, board_us: Optional[int] = None) -> Optional[np.ndarray]:
@@ -271,25 +303,6 @@ class EmulatorProcess:
             self.truth_fallbacks += 1
         sample = self.truth.read()
         return None if sample is None else sample.pose
-
-    def alive(self) -> bool:
-        return self._process is not None and self._process.is_alive()
-
-    def stop(self, timeout: float = 5.0) -> Optional[Dict[str, Any]]:
-        """Stop the child in order (its counters come back in ``stats``), else terminate, else kill. Idempotent."""
-        if self._process is None:
-            return self.stats
-        try:
-            self.stats = stop_child(self._process, self._conn, timeout) or self.stats
-        finally:
-            self._process = self._conn = None
-        return self.stats
-
-    def __enter__(self) -> "EmulatorProcess":
-        return self.start()
-
-    def __exit__(self, *exc: Any) -> None:
-        self.stop()
 
 
 def stop_child(process, conn, timeout: float) -> Optional[Dict[str, Any]]:

@@ -19,7 +19,7 @@ import time
 from typing import Any, Callable, Dict, Optional, Sequence
 
 from afdsc.link.emulator.ports import PtyPort
-from afdsc.link.emulator.process import SharedTruth, stop_child
+from afdsc.link.emulator.process import ChildEmulator, SharedTruth
 from afdsc.link.emulator.rplidar.device import A1M8Device, DeviceConfig, LidarFaults, World, fixed_pose
 
 
@@ -159,10 +159,12 @@ def _serve(
             pass
 
 
-class RplidarEmulatorProcess:
+class RplidarEmulatorProcess(ChildEmulator):
     """The emulated A1M8 on a pty in a spawned child (its own GIL: ray casting is NumPy work). ``truth`` is
     the STM32 emulator's :class:`SharedTruth` (the robot's true pose of C), or None for a lidar standing still
     at ``pose``. ``with RplidarEmulatorProcess(world, truth) as lidar: RplidarDriver(lidar.url)``."""
+
+    what = "lidar emulator process"
 
     def __init__(
         self,
@@ -173,59 +175,16 @@ class RplidarEmulatorProcess:
         pose: Sequence[float] = (0.0, 0.0, 0.0),
         start_timeout: float = 30.0,
     ):
+        super().__init__(start_timeout)
         self.world, self.truth = world, truth
         self.config, self.faults = config or DeviceConfig(), faults or LidarFaults()
         self.pose = tuple(float(v) for v in pose)
-        self.start_timeout = start_timeout
-        self.url: Optional[str] = None
-        self.stats: Optional[Dict[str, Any]] = None
-        self._process: Any = None
-        self._conn: Any = None
 
     def start(self) -> "RplidarEmulatorProcess":
-        context = multiprocessing.get_context("spawn")
-        self._conn, child_conn = context.Pipe()
         buffer = None if self.truth is None else self.truth.buffer
-        self._process = context.Process(
-            target=_serve,
-            name="afdsc-rplidar-emulator",
-            daemon=True,
-            args=(child_conn, buffer, self.world, self.config, self.faults, self.pose),
-        )
-        try:
-            self._process.start()
-            child_conn.close()
-            if not self._conn.poll(self.start_timeout):
-                raise RuntimeError(f"lidar emulator process: no pty within {self.start_timeout} s")
-            kind, value = self._conn.recv()
-            if kind != "ready":
-                raise RuntimeError(f"lidar emulator process failed to start: {value}")
-        except EOFError:
-            self.stop()
-            raise RuntimeError("lidar emulator process exited during start") from None
-        except BaseException:
-            self.stop()
-            raise
-        self.url = value
+        args = (buffer, self.world, self.config, self.faults, self.pose)
+        self._spawn(multiprocessing.get_context("spawn"), _serve, "afdsc-rplidar-emulator", args)
         return self
-
-    def alive(self) -> bool:
-        return self._process is not None and self._process.is_alive()
-
-    def stop(self, timeout: float = 5.0) -> Optional[Dict[str, Any]]:
-        if self._process is None:
-            return self.stats
-        try:
-            self.stats = stop_child(self._process, self._conn, timeout) or self.stats
-        finally:
-            self._process = self._conn = None
-        return self.stats
-
-    def __enter__(self) -> "RplidarEmulatorProcess":
-        return self.start()
-
-    def __exit__(self, *exc: Any) -> None:
-        self.stop()
 
 
 __all__ = ["RplidarEmulator", "RplidarEmulatorProcess"]
