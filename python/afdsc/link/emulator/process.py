@@ -176,6 +176,12 @@ def _serve(
         conn.send(("error", f"{type(exc).__name__}: {exc}"))
         return
     emulator.after_iteration = lambda board, now: truth.publish(board.plant.pose, now, board.board_time_us(now))
+    serve_until_stopped(conn, emulator, emulator.port.url)
+
+
+def serve_until_stopped(conn: Any, emulator: Any, url: str) -> None:
+    """The child's side of :class:`ChildEmulator`: says ``("ready", url)``, runs ``emulator`` until the parent
+    says "stop" or is gone, then sends back its counters (``("stopped", stats)``) and closes it."""
 
     def watch_parent() -> None:
         try:
@@ -185,7 +191,7 @@ def _serve(
             pass
         emulator.stop()
 
-    conn.send(("ready", emulator.port.url))
+    conn.send(("ready", url))
     threading.Thread(target=watch_parent, name="parent-watch", daemon=True).start()
     try:
         emulator.run()

@@ -19,7 +19,7 @@ import time
 from typing import Any, Callable, Dict, Optional, Sequence
 
 from afdsc.link.emulator.ports import PtyPort
-from afdsc.link.emulator.process import ChildEmulator, SharedTruth
+from afdsc.link.emulator.process import ChildEmulator, SharedTruth, serve_until_stopped
 from afdsc.link.emulator.rplidar.device import A1M8Device, DeviceConfig, LidarFaults, World, fixed_pose
 
 
@@ -138,25 +138,7 @@ def _serve(
         conn.send(("error", f"{type(exc).__name__}: {exc}"))
         return
 
-    def watch_parent() -> None:
-        try:
-            while conn.recv() != "stop":
-                pass
-        except (EOFError, OSError):
-            pass
-        emulator.stop()
-
-    conn.send(("ready", port.url))
-    threading.Thread(target=watch_parent, name="parent-watch", daemon=True).start()
-    try:
-        emulator.run()
-    finally:
-        stats = emulator.stats()
-        emulator.close()
-        try:
-            conn.send(("stopped", stats))
-        except (OSError, ValueError):
-            pass
+    serve_until_stopped(conn, emulator, port.url)
 
 
 class RplidarEmulatorProcess(ChildEmulator):
