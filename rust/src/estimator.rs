@@ -284,14 +284,33 @@ pub struct ChannelGain {
     pub gain: [f64; 3],
 }
 
+/// The Kalman prediction of one channel's covariance over a period, `F P Fᵀ + Q`, for state [p, ṗ, d]:
+/// white acceleration (`qa`, density² / Ts) enters through [Ts²/2, Ts, 0], the disturbance's random walk
+/// (`qd`, density² · Ts) through [0, 0, 1].
+fn predict_covariance(p: &[[f64; 3]; 3], ts: f64, qa: f64, qd: f64) -> [[f64; 3]; 3] {
+    let f = [[1.0, ts, 0.5 * ts * ts], [0.0, 1.0, ts], [0.0, 0.0, 1.0]];
+    let g = [0.5 * ts * ts, ts, 0.0];
+    let mut fp = [[0.0; 3]; 3];
+    for i in 0..3 {
+        for j in 0..3 {
+            fp[i][j] = (0..3).map(|k| f[i][k] * p[k][j]).sum();
+        }
+    }
+    let mut next = [[0.0; 3]; 3];
+    for i in 0..3 {
+        for j in 0..3 {
+            next[i][j] = (0..3).map(|k| fp[i][k] * f[j][k]).sum::<f64>() + qa * g[i] * g[j];
+        }
+    }
+    next[2][2] += qd;
+    next
+}
+
 impl ChannelGain {
     /// The steady-state gain for state [p, ṗ, d] with p measured (σ `measurement`), white acceleration
     /// of density `accel` and a disturbance random walk of density `walk`, period `ts`: the discrete
     /// Riccati equation iterated to its fixed point.
     pub fn steady_state(ts: f64, measurement: f64, accel: f64, walk: f64) -> Self {
-        let f = [[1.0, ts, 0.5 * ts * ts], [0.0, 1.0, ts], [0.0, 0.0, 1.0]];
-        // white acceleration enters through [Ts²/2, Ts, 0]; the walk through [0, 0, 1]
-        let g = [0.5 * ts * ts, ts, 0.0];
         let qa = accel * accel / ts;
         let qd = walk * walk * ts;
         let r = measurement * measurement;
@@ -301,20 +320,7 @@ impl ChannelGain {
         }
         let mut gain = [0.0; 3];
         for _ in 0..200_000 {
-            // predict: P = F P Fᵀ + Q
-            let mut fp = [[0.0; 3]; 3];
-            for i in 0..3 {
-                for j in 0..3 {
-                    fp[i][j] = (0..3).map(|k| f[i][k] * p[k][j]).sum();
-                }
-            }
-            let mut next = [[0.0; 3]; 3];
-            for i in 0..3 {
-                for j in 0..3 {
-                    next[i][j] = (0..3).map(|k| fp[i][k] * f[j][k]).sum::<f64>() + qa * g[i] * g[j];
-                }
-            }
-            next[2][2] += qd;
+            let next = predict_covariance(&p, ts, qa, qd);
             // update with p measured
             let s = next[0][0] + r;
             let k = [next[0][0] / s, next[1][0] / s, next[2][0] / s];
@@ -345,8 +351,6 @@ pub struct RateChannelGain {
 impl RateChannelGain {
     /// As [`ChannelGain::steady_state`], with the rate measured too (σ `rate_noise`).
     pub fn steady_state(ts: f64, measurement: f64, rate_noise: f64, accel: f64, walk: f64) -> Self {
-        let f = [[1.0, ts, 0.5 * ts * ts], [0.0, 1.0, ts], [0.0, 0.0, 1.0]];
-        let g = [0.5 * ts * ts, ts, 0.0];
         let (qa, qd) = (accel * accel / ts, walk * walk * ts);
         let r = [measurement * measurement, rate_noise * rate_noise];
         let mut p = [[0.0; 3]; 3];
@@ -355,19 +359,7 @@ impl RateChannelGain {
         }
         let mut gain = [[0.0; 2]; 3];
         for _ in 0..200_000 {
-            let mut fp = [[0.0; 3]; 3];
-            for i in 0..3 {
-                for j in 0..3 {
-                    fp[i][j] = (0..3).map(|k| f[i][k] * p[k][j]).sum();
-                }
-            }
-            let mut next = [[0.0; 3]; 3];
-            for i in 0..3 {
-                for j in 0..3 {
-                    next[i][j] = (0..3).map(|k| fp[i][k] * f[j][k]).sum::<f64>() + qa * g[i] * g[j];
-                }
-            }
-            next[2][2] += qd;
+            let next = predict_covariance(&p, ts, qa, qd);
             // S = H P Hᵀ + R with H selecting [p, ṗ]; K = P Hᵀ S⁻¹
             let s = [[next[0][0] + r[0], next[0][1]], [next[1][0], next[1][1] + r[1]]];
             let det = s[0][0] * s[1][1] - s[0][1] * s[1][0];
