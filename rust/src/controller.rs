@@ -106,6 +106,8 @@ struct Estimate {
     gyro_bias: f64,
     /// The last command: the drive holds it through the periods a late step missed.
     command: [f64; 2],
+    /// Pose measurements the estimate has taken in, the first included (saturates).
+    pose_samples: u32,
 }
 
 impl Estimate {
@@ -341,6 +343,7 @@ impl Law {
                 tracks: [Track::default(); 3],
                 gyro_bias: 0.0,
                 command: [0.0; 2],
+                pose_samples: 1,
             }),
             Some(previous) => {
                 // a late step: the periods it missed ran on the held command and the odometry's mean
@@ -443,7 +446,15 @@ impl Law {
     fn estimate(&self, e: &mut Estimate, pose: [f64; 3], velocity: [f64; 2], yaw_rate: Option<f64>) {
         let cfg = &self.config;
         let ts = cfg.ts;
-        let gains = cfg.estimator.as_ref().map_or([1.0; 3], |c| c.pose_gain);
+        // until the steady gain's memory has filled, the estimate is the mean of the dead-reckoned
+        // measurements so far (gain 1/n): started from one measurement and the steady gain alone, the law
+        // would act on that one sample's noise for about 1/gain periods
+        e.pose_samples = e.pose_samples.saturating_add(1);
+        let growing = 1.0 / f64::from(e.pose_samples);
+        let gains = cfg
+            .estimator
+            .as_ref()
+            .map_or([1.0; 3], |c| c.pose_gain.map(|g| g.max(growing)));
         let tau = e.mean_torque;
         let step = self.predict(e, velocity, yaw_rate);
         if let Some(adaptation) = &cfg.adaptation {
@@ -842,6 +853,31 @@ mod tests {
             assert_eq!(err.argument, "periods");
         }
         assert_eq!(state, ControllerState::default());
+    }
+
+    #[test]
+    fn the_first_pose_measurements_are_averaged_not_trusted_one_by_one() {
+        // at rest, the first measurement 1 mrad off in heading, the next nine exact: the estimate is their
+        // mean (0.1 mrad), where the steady gain alone would still hold 0.98⁹ of the first (0.83 mrad)
+        let mut c = Controller::new(ControllerConfig::v2()).unwrap();
+        for step in 0..10 {
+            let theta = if step == 0 { 1e-3 } else { 0.0 };
+            c.step([0.0, 0.0, theta], [0.0; 2], [0.0; 3], [0.0; 3], None).unwrap();
+        }
+        let heading = c.state().estimate.as_ref().unwrap().pose[2];
+        assert!((heading - 1e-4).abs() < 2e-5, "heading estimate {heading}");
+        // once the steady gain's memory (1/0.02 periods) has filled, each measurement takes that gain
+        for _ in 10..200 {
+            c.step([0.0; 3], [0.0; 2], [0.0; 3], [0.0; 3], None).unwrap();
+        }
+        let before = c.state().estimate.as_ref().unwrap().pose[2];
+        c.step([0.0, 0.0, 1e-3], [0.0; 2], [0.0; 3], [0.0; 3], None).unwrap();
+        let after = c.state().estimate.as_ref().unwrap().pose[2];
+        assert!(
+            ((after - before) - 0.02 * (1e-3 - before)).abs() < 2e-6,
+            "step {}",
+            after - before
+        );
     }
 
     #[test]

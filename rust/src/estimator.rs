@@ -17,7 +17,10 @@
 //! **Pose.** A second-order complementary filter: the estimate is dead-reckoned by the odometry
 //! increments (exact to a tick) less an estimated velocity bias, and pulled towards the measured pose by
 //! `pose_gain` per period, which averages the pose noise over about `1/pose_gain` periods while the
-//! odometry carries the motion. The bias learns from the same innovation (`slip_gain`): it is how fast
+//! odometry carries the motion. Until that many measurements have come in, the gain is 1/n for the n-th
+//! (the mean of the dead-reckoned measurements so far): from the first measurement and the steady gain
+//! alone the law acts on that one sample's noise for about 50 ms (in the room experiment's start, a turn
+//! in place, up to 1.1 mrad of heading error). The bias learns from the same innovation (`slip_gain`): it is how fast
 //! the wheels' odometry outruns the ground, i.e. the wheels' slip, which the encoders cannot see. The law
 //! gets the wheels' velocity less that slip, and while a wheel slips the odometry channels' disturbance
 //! estimate is held (a spinning wheel's acceleration is not the robot's).
