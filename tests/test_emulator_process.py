@@ -142,6 +142,17 @@ def test_a_plant_that_fails_to_build_is_reported_and_leaves_no_child():
     assert _children_of(os.getpid()) == []
 
 
+def test_a_child_that_cannot_be_spawned_reports_why_and_not_a_cleanup_error(monkeypatch):
+    # e.g. spawned from a script without the ``if __name__ == "__main__"`` guard, or out of processes: the start's
+    # own error must reach the user, not the clean-up's complaint about a process that never started
+    def refuse(self):
+        raise OSError("cannot spawn")
+
+    monkeypatch.setattr(multiprocessing.get_context("spawn").Process, "start", refuse)
+    with pytest.raises(OSError, match="cannot spawn"):
+        EmulatorProcess(room_plant_factory(10.0, START, 0)).start()
+
+
 _HOST_SCRIPT = textwrap.dedent("""
     import sys, time
     from afdsc.link.emulator.process import EmulatorProcess, room_plant_factory

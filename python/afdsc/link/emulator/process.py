@@ -316,6 +316,8 @@ def stop_child(process, conn, timeout: float) -> Optional[Dict[str, Any]]:
     else terminate, else kill; ``conn`` is closed either way. None when the child sent no counters."""
     stats = None
     try:
+        if process.pid is None:  # never started (the spawn itself failed): nothing to stop or join
+            return None
         if process.is_alive():
             try:
                 conn.send("stop")
