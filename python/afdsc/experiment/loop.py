@@ -13,7 +13,7 @@ serial link to the STM32 or its emulator) and a *policy* ``policy(tick, t, state
   whose work ends after its deadline (its release + Ts) is a miss with lateness = end − deadline. After an
   overrun the loop does not burst to catch up: the releases already in the past are skipped and counted
   (``skipped_periods``), as a firmware loop on a timer interrupt would drop them. The policy's ``t`` is when
-  the tick began (its release, or later when the loop ran late), s since the loop started.
+  the tick read its state (at or after its release), s since the loop started.
 
 On leaving the loop, for any reason (Ctrl-C included), the sink receives a zero command.
 """
@@ -184,10 +184,11 @@ class FixedRateLoop:
                 if cfg.realtime:
                     _wait_until(release, clock, self.sleep, cfg.spin_s)
                 began = clock()
-                # real time: the tick's own time, not its release's (a late tick's robot has driven on), so a
-                # measurement's age puts it at t - age
-                t = began - start if cfg.realtime else tick * period
                 state = self.source.read()
+                # real time: the time of the read, not the release's (a late tick's robot has driven on) nor the
+                # wake-up's (a thread held back between the two has too): the state's age is counted to the read,
+                # so the measurement was taken at t - age, and the reference at t is the one the command meets
+                t = clock() - start if cfg.realtime else tick * period
                 torque = self.policy(tick, t, state)
                 if torque is None:
                     break
