@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from afdsc.experiment.loop import DeadlineStats, FixedRateLoop, LoopConfig, RobotState
-from afdsc.experiment.odometry import Odometry, OdometryConfig, OdometrySource
+from afdsc.experiment.odometry import Odometry, OdometryConfig, OdometrySource, predict_pose
 
 
 class FakeClock:
@@ -198,7 +198,6 @@ def test_odometry_started_from_the_gyro_bias_at_rest_keeps_no_heading_offset():
 
 
 def test_predict_pose_follows_the_unicycle_arc_of_point_c():
-    from afdsc.experiment.odometry import predict_pose
 
     offset, v, omega, dt = 0.05, 0.5, 1.0, 0.01
     start = np.array([1.0 + offset, 2.0, 0.0])  # C of a robot at (1, 2) facing +x
@@ -226,3 +225,42 @@ def test_the_loop_hands_the_policy_the_time_a_late_tick_began():
     assert times[:2] == pytest.approx([0.0, 0.001], abs=1e-5)
     # tick 2 is released at the first period after the overrun ended (4.5 ms): releases 2, 3 and 4 were skipped
     assert times[2] == pytest.approx(0.005, abs=1e-5)
+
+
+def test_the_policys_time_is_the_reads_so_a_states_age_counts_from_it():
+    # a reader held back 2 ms between the tick's wake-up and the read (the scheduler, the link's lock): the state's
+    # age is counted to the read, so t must be the read's too, or the measurement would be dated 2 ms early
+    clock = FakeClock()
+    times = []
+
+    class SlowSecondRead(Recorder):
+        reads = 0
+
+        def read(self):
+            self.reads += 1
+            if self.reads == 2:
+                clock.now += 0.002
+            return super().read()
+
+    def policy(tick, t, state):
+        times.append(t)
+        return None if tick == 2 else np.zeros(2)
+
+    io = SlowSecondRead()
+    FixedRateLoop(io, io, policy, LoopConfig(realtime=True, spin_s=0.0), clock=clock.clock, sleep=clock.sleep).run()
+    assert times[1] == pytest.approx(0.003, abs=1e-5)
+
+
+def test_the_control_feed_brings_a_measurement_to_its_ticks_instant():
+    from afdsc.experiment.control import ControlFeed
+
+    offset, v, omega = 0.05, 0.5, 1.0
+    start = np.array([1.0, 2.0, 0.3])
+    feed = ControlFeed(offset)
+    # taken 2 ms before the read, read 0.5 ms after the tick's instant: the pose of 1.5 ms later
+    pose, periods = feed(10, RobotState(t=0.0, pose=start, velocity=np.array([v, omega]), age=0.002), lead=0.0005)
+    assert np.allclose(pose, predict_pose(start, (v, omega), 0.0015, offset), atol=1e-12) and periods == 1
+    # read as fresh 0.4 ms after the tick's instant: 0.4 ms back; three ticks later: three periods
+    pose, periods = feed(13, RobotState(t=0.0, pose=start, velocity=np.array([v, omega]), age=0.0), lead=0.0004)
+    assert np.allclose(pose, predict_pose(start, (v, omega), -0.0004, offset), atol=1e-12) and periods == 3
+    assert np.isclose(pose[2], start[2] - 0.0004 * omega)

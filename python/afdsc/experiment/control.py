@@ -35,17 +35,22 @@ def room_controller(config: MissionConfig):
 
 
 class ControlFeed:
-    """Per tick: the pose to control with (the measurement brought up to the tick by its ``age``) and the
-    periods since the previous step. ``offset``: point C's distance ahead of the axle midpoint."""
+    """Per tick: the pose to control with (the measurement brought to the tick's instant, the one of its reference,
+    by its ``age``) and the periods since the previous step. ``offset``: point C's distance ahead of the axle
+    midpoint."""
 
     def __init__(self, offset: float):
         self.offset = offset
         self._last_tick: Optional[int] = None
 
-    def __call__(self, tick: int, state: RobotState) -> Tuple[np.ndarray, int]:
+    def __call__(self, tick: int, state: RobotState, lead: float = 0.0) -> Tuple[np.ndarray, int]:
+        """``lead``: how far past the tick's instant the state was read, s (a real-time loop reads within its
+        period, the reference is the tick's): the measurement is brought forward by ``age - lead``, which may be
+        a fraction of a period backwards."""
         pose = state.pose
-        if state.age > 0:
-            pose = predict_pose(state.pose, state.velocity, min(state.age, MAX_PREDICTION), self.offset)
+        horizon = min(state.age - lead, MAX_PREDICTION)
+        if horizon != 0.0:
+            pose = predict_pose(state.pose, state.velocity, horizon, self.offset)
         periods = 1 if self._last_tick is None else min(max(1, tick - self._last_tick), MAX_LATE_PERIODS)
         self._last_tick = tick
         return pose, periods

@@ -245,6 +245,19 @@ class MissionRun:
                 "/replan",
             )
 
+    def _reference_between_ticks(self, k: float) -> np.ndarray:
+        """The reference pose at the fractional tick ``k`` (a measurement's instant falls between two ticks; at
+        1 rad/s the nearest tick alone is up to half a milliradian off), linear between its neighbours."""
+        k = min(max(k, 0.0), float(len(self.track) - 1))
+        below = int(math.floor(k))
+        before = self.track.at(below)[0]
+        if k == below:
+            return before.copy()
+        after = self.track.at(below + 1)[0]
+        step = after - before
+        step[2] = math.remainder(step[2], math.tau)
+        return before + (k - below) * step
+
     # -- the loop's policy ---------------------------------------------------------------------------
     def __call__(self, loop_tick: int, t: float, state: RobotState) -> Optional[np.ndarray]:
         # index the reference by time, not by the loop's count: a real-time loop skips late periods
@@ -263,7 +276,7 @@ class MissionRun:
         if self.end_tick is not None or t > self.track.end_time + self.config.timeout_margin:
             return None
         q_d, qd_dot, qd_ddot = self.track.at(tick)
-        pose, periods = self.feed(tick, state)
+        pose, periods = self.feed(tick, state, lead=t - tick * self.config.ts)
         torque = self.controller.step(pose, state.velocity, q_d, qd_dot, qd_ddot, periods=periods)
         truth = state.true_pose if state.true_pose is not None else state.pose
         s = self.samples
@@ -271,8 +284,8 @@ class MissionRun:
         s["true"].append(np.array(truth, float))
         s["measured"].append(np.array(state.pose, float))
         # the truth and the estimate hold when the measurement was taken: the reference of that instant
-        measured_tick = max(0, int(round((t - state.age) / self.config.ts)))
-        s["ref"].append((q_d if measured_tick == tick else self.track.at(measured_tick)[0]).copy())
+        measured = (t - state.age) / self.config.ts
+        s["ref"].append(q_d.copy() if abs(measured - tick) < 1e-6 else self._reference_between_ticks(measured))
         s["torque"].append(np.array(torque, float))
         if self.history is not None:  # the estimate holds at the telemetry's arrival, ``age`` ago
             self.history.record(time.perf_counter() - state.age, state.pose)
