@@ -10,6 +10,7 @@ import numpy as np
 
 from afdsc.contract import CASE_MASS
 from afdsc.experiment.loop import DeadlineStats
+from afdsc.references import wrap_angle
 
 
 @dataclass
@@ -57,14 +58,14 @@ class RunRecord:
 
     def errors(self) -> np.ndarray:
         e = self.true_pose - self.ref_pose
-        e[:, 2] = np.arctan2(np.sin(e[:, 2]), np.cos(e[:, 2]))
+        e[:, 2] = wrap_angle(e[:, 2])
         return e
 
     def summary(self) -> dict:
         e = np.abs(self.errors())
         rms = np.sqrt(np.mean(e**2, axis=0))
         m = self.measured_pose - self.true_pose
-        m[:, 2] = np.arctan2(np.sin(m[:, 2]), np.cos(m[:, 2]))
+        m[:, 2] = wrap_angle(m[:, 2])
         m = np.abs(m)
         avoidance = (
             None

@@ -50,6 +50,7 @@ from afdsc.experiment.sensing import Sensing, _worker_call, costmap_as_occupancy
 from afdsc.experiment.track import ReferenceTrack, braking_reference
 from afdsc.nav.maps.costmap import inflate_occupancy
 from afdsc.nav.route import StartState, plan_route, point_c_reference
+from afdsc.references import wrap_angle
 
 
 class MissionRun:
@@ -255,7 +256,7 @@ class MissionRun:
             return before.copy()
         after = self.track.at(below + 1)[0]
         step = after - before
-        step[2] = math.remainder(step[2], math.tau)
+        step[2] = wrap_angle(step[2])
         return before + (k - below) * step
 
     # -- the loop's policy ---------------------------------------------------------------------------

@@ -16,6 +16,7 @@ from typing import Optional, Tuple
 
 import numpy as np
 
+from afdsc.references import wrap_angle
 from afdsc.sim.lidar import LaserScan
 
 
@@ -95,7 +96,7 @@ def motion_corrected(scan: LaserScan, history_t: np.ndarray, history_pose: np.nd
         range_max=scan.range_max,
         ranges=np.hypot(dx, dy),
         sensor_pose=(rx, ry, math.atan2(math.sin(heading), math.cos(heading))),
-        point_angles=np.arctan2(np.sin(relative), np.cos(relative)),
+        point_angles=wrap_angle(relative),
         point_times=scan.point_times,
     )
 

@@ -31,6 +31,7 @@ import serial
 
 from afdsc.common import checks
 from afdsc.link.rplidar import protocol as proto
+from afdsc.references import wrap_angle
 from afdsc.sim.lidar import LaserScan
 
 
@@ -92,7 +93,7 @@ def revolution_to_scan(rev: Revolution, mount: LidarMount, range_min: float, ran
     """A revolution as a :class:`LaserScan` in the robot's frame (points with distance 0 dropped)."""
     valid = rev.distance_mm > 0
     ccw = -np.radians(rev.angle_deg[valid])
-    point_angles = np.arctan2(np.sin(ccw), np.cos(ccw))  # (-π, π] from the lidar's 0° mark
+    point_angles = wrap_angle(ccw)  # (-π, π] from the lidar's 0° mark
     ranges = rev.distance_mm[valid] / 1000.0
     times = rev.times[valid]
     span = float(rev.times[-1] - rev.times[0]) if len(rev.times) > 1 else 0.0
