@@ -198,7 +198,6 @@ def test_odometry_started_from_the_gyro_bias_at_rest_keeps_no_heading_offset():
 
 
 def test_predict_pose_follows_the_unicycle_arc_of_point_c():
-
     offset, v, omega, dt = 0.05, 0.5, 1.0, 0.01
     start = np.array([1.0 + offset, 2.0, 0.0])  # C of a robot at (1, 2) facing +x
     # the exact arc of the axle midpoint: radius v/ω about (1, 2 + v/ω)
@@ -210,7 +209,7 @@ def test_predict_pose_follows_the_unicycle_arc_of_point_c():
     assert np.array_equal(predict_pose(start, (v, omega), 0.0, offset), start)
 
 
-def test_the_loop_hands_the_policy_the_time_a_late_tick_began():
+def test_the_loop_hands_the_policy_the_time_a_late_tick_ran():
     clock = FakeClock()
     times = []
 

@@ -20,10 +20,10 @@
 //! odometry carries the motion. Until that many measurements have come in, the gain is 1/n for the n-th
 //! (the mean of the dead-reckoned measurements so far): from the first measurement and the steady gain
 //! alone the law acts on that one sample's noise for about 50 ms (in the room experiment's start, a turn
-//! in place, up to 1.1 mrad of heading error). The bias learns from the same innovation (`slip_gain`): it is how fast
-//! the wheels' odometry outruns the ground, i.e. the wheels' slip, which the encoders cannot see. The law
-//! gets the wheels' velocity less that slip, and while a wheel slips the odometry channels' disturbance
-//! estimate is held (a spinning wheel's acceleration is not the robot's).
+//! in place, up to 1.1 mrad of heading error). The bias learns from the same innovation (`slip_gain`):
+//! it is how fast the wheels' odometry outruns the ground, i.e. the wheels' slip, which the encoders
+//! cannot see. The law gets the wheels' velocity less that slip, and while a wheel slips the odometry
+//! channels' disturbance estimate is held (a spinning wheel's acceleration is not the robot's).
 //!
 //! **Slip.** The encoders see the wheels, not the ground. Point C dead-reckoned by the odometry alone,
 //! less the measured pose, is tracked by a constant-velocity filter per axis (about 30 rad/s): its rate is
