@@ -69,23 +69,18 @@ impl BatchController {
         out: &mut [[f64; 2]],
     ) -> Result<(), ParameterError> {
         let n = self.states.len();
-        let lengths = [
-            ("poses", poses.len()),
-            ("velocities", velocities.len()),
-            ("ref_poses", ref_poses.len()),
-            ("ref_velocities", ref_velocities.len()),
-            ("ref_accels", ref_accels.map_or(n, |a| a.len())),
-            ("yaw_rates", yaw_rates.map_or(n, |a| a.len())),
-            ("out", out.len()),
-        ];
-        for (name, len) in lengths {
-            if len != n {
-                return Err(ParameterError::new(
-                    name,
-                    format!("has {len} rows, the batch has {n} robots"),
-                ));
-            }
-        }
+        check_row_counts(
+            n,
+            &[
+                ("poses", poses.len()),
+                ("velocities", velocities.len()),
+                ("ref_poses", ref_poses.len()),
+                ("ref_velocities", ref_velocities.len()),
+                ("ref_accels", ref_accels.map_or(n, |a| a.len())),
+                ("yaw_rates", yaw_rates.map_or(n, |a| a.len())),
+                ("out", out.len()),
+            ],
+        )?;
         bounds::check_rows("poses", poses, &bounds::POSE)?;
         bounds::check_rows("velocities", velocities, &bounds::BODY_VELOCITY)?;
         bounds::check_rows("ref_poses", ref_poses, &bounds::POSE)?;
@@ -133,19 +128,15 @@ impl BatchController {
         out: &mut [[f64; 2]],
     ) -> Result<(), ParameterError> {
         let n = self.states.len();
-        for (name, len) in [
-            ("poses", poses.len()),
-            ("velocities", velocities.len()),
-            ("yaw_rates", yaw_rates.map_or(n, |a| a.len())),
-            ("out", out.len()),
-        ] {
-            if len != n {
-                return Err(ParameterError::new(
-                    name,
-                    format!("has {len} rows, the batch has {n} robots"),
-                ));
-            }
-        }
+        check_row_counts(
+            n,
+            &[
+                ("poses", poses.len()),
+                ("velocities", velocities.len()),
+                ("yaw_rates", yaw_rates.map_or(n, |a| a.len())),
+                ("out", out.len()),
+            ],
+        )?;
         bounds::check_rows("poses", poses, &bounds::POSE)?;
         bounds::check_rows("velocities", velocities, &bounds::BODY_VELOCITY)?;
         bounds::check("ref_pose", &ref_pose, &bounds::POSE)?;
@@ -193,6 +184,17 @@ impl BatchController {
 }
 
 /// The IMU yaw rates of a batch, each within [`bounds::YAW_RATE`].
+/// The first of `lengths` (argument, rows) that is not the batch's `n` robots, as an error naming it.
+fn check_row_counts(n: usize, lengths: &[(&str, usize)]) -> Result<(), ParameterError> {
+    match lengths.iter().find(|(_, len)| *len != n) {
+        Some((name, len)) => Err(ParameterError::new(
+            *name,
+            format!("has {len} rows, the batch has {n} robots"),
+        )),
+        None => Ok(()),
+    }
+}
+
 fn check_rates(rates: &[f64]) -> Result<(), ParameterError> {
     let limit = bounds::YAW_RATE.limit;
     if rates.iter().all(|&r| bounds::inside(r, limit)) {
