@@ -4,7 +4,7 @@
 # I = 0.56 m / 10). The metrics are taken over [4, 20] s: on a slippery floor the robot may need the first seconds
 # to catch a reference it cannot reach at once. The controllers know only the nominal 10 kg robot. AFDSC is the
 # core's preset v3 (variant v3; variant default is afdsc.Controller(), preset v2); DSC, SMC and Kanayama run their
-# v2-tuned gains until gains tuned under v3 replace them.
+# gains tuned under v3 (python/afdsc/control/tuned_gains_v3.json).
 #   afdsc campaign campaigns/map-v3.yaml --out out/map-v3
 name: map-v3
 contract: v3
@@ -15,9 +15,9 @@ batch_size: 120
 scenarios: [paper-a]
 controllers:
   afdsc: v3
-  dsc: tuned-v2
-  smc: tuned-v2
-  kanayama: tuned-v2
+  dsc: tuned-v3
+  smc: tuned-v3
+  kanayama: tuned-v3
 seeds: 0-9
 sweep:
   method: grid

@@ -353,6 +353,14 @@ def test_tuning_under_v3_keeps_its_bounds_as_constraints():
         "peak_torque_run_excess",
     ]
     assert tuning.start_gains("smc", "tuned-v3") == presets.v2_start_gains("smc")
+    # AFDSC and DSC start from preset v3 itself (written out), their estimator's ranges around v3's values
+    assert tuning.start_gains("afdsc", "tuned-v3") == presets.v3_start_gains("afdsc")
+    start = presets.controller_from_json(presets.controller_kwargs("afdsc", presets.v3_start_gains("afdsc")))
+    assert start.config == afdsc.Controller(preset="v3").config
+    dsc = presets.controller_from_json(presets.controller_kwargs("dsc", presets.gains_for("dsc", "start-v3")))
+    assert dsc.config["fuzzy"] is False and dsc.config["c3"] == [45.0] * 3 and dsc.config["governor"] is not None
+    for name, low, high in tuning.SPACES[("afdsc", "tuned-v3")]:
+        assert low <= tuning.read_parameter(presets.v3_start_gains("afdsc"), name) <= high, name
     with pytest.raises(ValueError, match="^--variant"):
         tuning.TuneConfig("afdsc", ("paper-a",), 2, variant="tuned-v2", contract="v3")
 

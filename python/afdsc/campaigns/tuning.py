@@ -22,9 +22,10 @@ from the core's preset v2 (the law on the estimator's state; the estimator's pos
 noise tuned with the law's),
 SMC and Kanayama with a first-order low-pass on the measured velocity, its time constant tuned with the rest.
 
-**Contract v3** (``--contract v3``, variant ``tuned-v3``): the same spaces and starts as ``tuned-v2`` on the v3
-plant (the friction-circle tyre, the IMU given to every controller), v3's chattering bound (0.1 N·m) by default,
-the slip bound as under v2, and two more constraints on the dry-floor scenarios, each adding 1 plus its relative
+**Contract v3** (``--contract v3``, variant ``tuned-v3``): the same spaces as ``tuned-v2`` on the v3 plant (the
+friction-circle tyre, the IMU given to every controller), AFDSC and DSC starting from the core's preset v3 (its
+traction bound, grip estimate and governor kept as the preset has them, the estimator's ranges around v3's),
+SMC and Kanayama from their v2 starts, v3's chattering bound (0.1 N·m) by default, the slip bound as under v2, and two more constraints on the dry-floor scenarios, each adding 1 plus its relative
 excess: the worst tuning seed's slip fraction over the start ([0, 2) s) at most 5 %, and the median peak command
 over the whole run at most 1.25 μ N_w r of the scenario's plant (2.35 N·m at 10 kg on μ = 0.8).
 
@@ -68,7 +69,7 @@ from afdsc.contract import (
     metric_window,
     table2_bounds,
 )
-from afdsc.control.presets import START_GAINS, controller_kwargs, v2_start_gains
+from afdsc.control.presets import START_GAINS, controller_kwargs, v2_start_gains, v3_start_gains
 from afdsc.sim.batch import RunBatch
 
 VARIANTS = ("tuned", "tuned-w1", "tuned-v2", "tuned-v3")
@@ -133,8 +134,13 @@ SPACES: Dict[Tuple[str, str], List[Tuple[str, float, float]]] = {
     ("smc", "tuned-v2"): _SMC + _IMPROVED + _VELOCITY_FILTER,
     ("kanayama", "tuned-v2"): _KANAYAMA + _VELOCITY_FILTER,
 }
-# under v3 the same spaces as under v2, searched on v3's plant
+#: Under v3 preset v3 trusts its encoders over tens of milliseconds only (odometry noise 3e-3 against v2's 4e-5:
+#: the fused IMU carries the faster motion) and the pose over about 200 ms: the estimator's ranges around those.
+_ESTIMATOR_V3 = [("pose_gain", 0.001, 0.05), ("odometry_noise", 3e-4, 3e-2)]
+# under v3 the same spaces as under v2, searched on v3's plant, AFDSC's and DSC's estimator around preset v3's
 SPACES.update({(kind, "tuned-v3"): space for (kind, variant), space in list(SPACES.items()) if variant == "tuned-v2"})
+SPACES[("afdsc", "tuned-v3")] = _CORE_LAW + _FUZZY_V2 + _IMPROVED + _ESTIMATOR_V3
+SPACES[("dsc", "tuned-v3")] = _CORE_LAW + _C3 + _IMPROVED + _ESTIMATOR_V3
 
 
 @dataclass(frozen=True)
@@ -207,9 +213,12 @@ class TuneConfig:
 
 def start_gains(kind: str, variant: str, simulator: str = "contract-v1") -> dict:
     """The hand-set starting point; "tuned-w1" turns off the improvements (w_θ = 1, sgn, no feedforward);
-    "tuned-v2" and "tuned-v3" start from :func:`afdsc.control.presets.v2_start_gains`."""
-    if variant in ("tuned-v2", "tuned-v3"):
+    "tuned-v2" starts from :func:`afdsc.control.presets.v2_start_gains`, "tuned-v3" from
+    :func:`afdsc.control.presets.v3_start_gains`."""
+    if variant == "tuned-v2":
         return v2_start_gains(kind)
+    if variant == "tuned-v3":
+        return v3_start_gains(kind)
     gains = copy.deepcopy(START_GAINS[kind])
     if variant == "tuned-w1":
         gains.update(heading_weight=1.0, boundary_layer=0.0, feedforward=False)

@@ -1,7 +1,8 @@
 """Named gain sets of every controller the project compares (AFDSC, DSC, SMC, Kanayama): the paper's,
 the hand-set start points of tuning, ``default`` (what ``afdsc.Controller()`` ships, and DSC as the same
 with its fuzzy system off), and the tuned ones stored in ``tuned_gains.json`` (contract v1: ``tuned``,
-``tuned-w1``) and ``tuned_gains_v2.json`` (contract v2: ``tuned-v2``); and the JSON form of
+``tuned-w1``), ``tuned_gains_v2.json`` (contract v2: ``tuned-v2``) and ``tuned_gains_v3.json`` (contract v3:
+``tuned-v3``); and the JSON form of
 ``afdsc.Controller``'s keyword arguments that tuning writes.
 
 An AFDSC/DSC gain set may name the core preset its unnamed keywords come from (``"preset": "v2"``: the law
@@ -24,6 +25,8 @@ KINDS = ("afdsc", "dsc", "smc", "kanayama")
 TUNED_GAINS_PATH = os.path.join(os.path.dirname(__file__), "tuned_gains.json")
 #: The gains tuned under contract v2 (variant ``tuned-v2``), kept apart so that each file names one contract.
 TUNED_GAINS_V2_PATH = os.path.join(os.path.dirname(__file__), "tuned_gains_v2.json")
+#: The gains tuned under contract v3 (variant ``tuned-v3``).
+TUNED_GAINS_V3_PATH = os.path.join(os.path.dirname(__file__), "tuned_gains_v3.json")
 
 
 _PAPER_AFDSC = {
@@ -80,10 +83,11 @@ _CORE_VARIANTS: Dict[str, "tuple[str, Dict[str, dict], str]"] = {
 }
 
 
-def _v2_explicit() -> dict:
-    """Preset v2's law gains written out (the start point of v2 tuning; the preset keeps the estimator)."""
-    config = afdsc.Controller(preset="v2").config
-    gains = {"preset": "v2", "feedforward": True, "fuzzy": dict(V2_FUZZY)}
+def _v2_explicit(preset: str = "v2") -> dict:
+    """A core preset's law gains written out (the start point of tuning under v2, and under v3 with preset
+    v3, whose fuzzy system is v2's; the preset keeps the rest: estimator, traction bound, governor)."""
+    config = afdsc.Controller(preset=preset).config
+    gains = {"preset": preset, "feedforward": True, "fuzzy": dict(V2_FUZZY)}
     for key in ("c1", "lam", "c2", "filter_time", "heading_weight", "boundary_layer"):
         gains[key] = copy.deepcopy(config[key])
     # the estimator's pose gain and assumed odometry noise are tuned with the law's; the rest stay the preset's
@@ -139,14 +143,26 @@ def v2_start_gains(kind: str) -> dict:
     raise ValueError(f"controller: expected one of {KINDS}, got {kind!r}")
 
 
+def v3_start_gains(kind: str) -> dict:
+    """The starting point of tuning under contract v3: AFDSC the core's preset v3 (v2's law behind the
+    traction bound, the grip estimate and the reference governor, its estimator fusing the IMU), DSC the same
+    with c3 fixed at the fuzzy surface value; SMC and Kanayama their v2 starts (they have no traction bound:
+    under v3 the tuning can only soften them)."""
+    if kind == "afdsc":
+        return _v2_explicit("v3")
+    if kind == "dsc":
+        return dict(_v2_explicit("v3"), fuzzy=None, c3=[V2_SURFACE_C3] * 3)
+    return v2_start_gains(kind)
+
+
 #: The gain set a contract's runs use unless told: v1's tuned sets; under v2 the shipped default for AFDSC
 #: and DSC (``afdsc.Controller()``, and the same with c3 fixed) and the v2-tuned sets of the baselines; under
-#: v3 the core's preset v3 for AFDSC and DSC.
+#: v3 the core's preset v3 for AFDSC and DSC and the v3-tuned sets of the baselines.
 DEFAULT_VARIANTS = {
     "v1": {kind: "tuned" for kind in KINDS},
     "v2": {"afdsc": "default", "dsc": "default", "smc": "tuned-v2", "kanayama": "tuned-v2"},
-    # v3 runs the core's preset v3 and v2's tuned baselines until sets tuned under v3 exist
-    "v3": {"afdsc": "v3", "dsc": "v3", "smc": "tuned-v2", "kanayama": "tuned-v2"},
+    # v3: the core's preset v3 (DSC: with c3 fixed, the fuzzy system's counterpart) and the baselines tuned under v3
+    "v3": {"afdsc": "v3", "dsc": "v3", "smc": "tuned-v3", "kanayama": "tuned-v3"},
 }
 
 
@@ -161,10 +177,10 @@ def default_variant(kind: str, contract: str = "v1") -> str:
 
 
 def tuned_gains(path: Optional[str] = None) -> Dict[str, dict]:
-    """The tuned gains per variant name ("tuned", "tuned-w1", "tuned-v2") and kind, from ``path`` or from
-    both stored files; empty when no tuning was saved."""
+    """The tuned gains per variant name ("tuned", "tuned-w1", "tuned-v2", "tuned-v3") and kind, from ``path``
+    or from the stored files; empty when no tuning was saved."""
     variants: Dict[str, dict] = {}
-    for one in [path] if path is not None else [TUNED_GAINS_PATH, TUNED_GAINS_V2_PATH]:
+    for one in [path] if path is not None else [TUNED_GAINS_PATH, TUNED_GAINS_V2_PATH, TUNED_GAINS_V3_PATH]:
         if os.path.exists(one):
             with open(one, encoding="utf-8") as handle:
                 for name, kinds in json.load(handle).get("variants", {}).items():
@@ -173,7 +189,7 @@ def tuned_gains(path: Optional[str] = None) -> Dict[str, dict]:
 
 
 def gains_for(kind: str, variant: str) -> dict:
-    """Gains of a controller kind under a named variant: "paper", "start", "start-v2", "default", "v3",
+    """Gains of a controller kind under a named variant: "paper", "start", "start-v2", "start-v3", "default", "v3",
     "v3-terrain" (afdsc), or a tuned variant."""
     if kind not in KINDS:
         raise ValueError(f"controller: expected one of {KINDS}, got {kind!r}")
@@ -185,6 +201,8 @@ def gains_for(kind: str, variant: str) -> dict:
         return START_GAINS[kind]
     if variant == "start-v2":
         return v2_start_gains(kind)
+    if variant == "start-v3":
+        return v3_start_gains(kind)
     if variant in _CORE_VARIANTS:
         what, gains, instead = _CORE_VARIANTS[variant]
         if kind not in gains:
@@ -192,7 +210,7 @@ def gains_for(kind: str, variant: str) -> dict:
         return gains[kind]
     table = tuned_gains()
     if variant not in table or kind not in table[variant]:
-        known = ["paper", "start", "start-v2"] + [
+        known = ["paper", "start", "start-v2", "start-v3"] + [
             name for name, (_, gains, _) in _CORE_VARIANTS.items() if kind in gains
         ]
         known += sorted(v for v in table if kind in table[v])
@@ -251,6 +269,7 @@ __all__ = [
     "START_GAINS",
     "TUNED_GAINS_PATH",
     "TUNED_GAINS_V2_PATH",
+    "TUNED_GAINS_V3_PATH",
     "V2_FUZZY",
     "V2_SURFACE_C3",
     "V3_GAINS",
@@ -260,5 +279,6 @@ __all__ = [
     "gains_for",
     "tuned_gains",
     "v2_start_gains",
+    "v3_start_gains",
     "wheel_grip_torque",
 ]

@@ -38,7 +38,8 @@ def add_simulate_arguments(parser: argparse.ArgumentParser) -> None:
         default=None,
         help="gain set: 'tuned' (v1's default), 'tuned-w1' (heading weight 1), 'paper' (afdsc/dsc), 'start', "
         "'default' (afdsc.Controller(); v2's default for afdsc/dsc), 'tuned-v2' (v2's default for smc/kanayama), "
-        "'v3' (v3's default for afdsc/dsc), 'v3-terrain' (afdsc: preset v3 with c3 scheduled on the terrain)",
+        "'v3' (v3's default for afdsc/dsc), 'v3-terrain' (afdsc: preset v3 with c3 scheduled on the terrain), "
+        "'tuned-v3' (tuned under v3; v3's default for smc/kanayama)",
     )
     parser.add_argument("--seeds", default="0-9", help="seeds, e.g. 0-9 (the contracts' seeds) or 0,3,5")
     parser.add_argument("--out", default=None, help="output folder (default: sim-out/SCENARIO-CONTROLLER)")
