@@ -197,6 +197,37 @@ def test_odometry_started_from_the_gyro_bias_at_rest_keeps_no_heading_offset():
         Odometry(gyro_bias=float("nan"))
 
 
+def test_odometry_takes_in_the_sideways_creep_of_v3_tyre_in_a_turn():
+    # contract v3's plant (a friction circle per driven wheel, creep band 5 mm/s) in a steady left turn at
+    # 0.49 m/s and 0.92 rad/s, driven by a smooth speed loop on its true state: its axle creeps outward at
+    # ε v ω / (μ · 0.8 · g) ≈ 0.36 mm/s, which the encoders never count
+    from afdsc.contract import V3_CREEP_SPEED
+    from afdsc.sim.plant import Plant, PlantConfig, for_contract
+
+    plant = Plant(for_contract(PlantConfig(), "v3"), np.array([[0.05, 0.0, 0.0]]))
+    plain = Odometry(OdometryConfig(), pose=(0.05, 0.0, 0.0))
+    creeping = Odometry(OdometryConfig(creep_speed=V3_CREEP_SPEED), pose=(0.05, 0.0, 0.0))
+    dt, ticks = 1e-3, OdometryConfig().encoder_ticks
+    for k in range(4000):
+        t = k * dt
+        s = plant.core.states[0]
+        push = 3.0 * (min(0.5, 0.5 * t) - s[3]) + (0.015 if t < 1.0 else 0.0)
+        turn = 1.0 * ((1.0 if t > 1.0 else 0.0) - s[5])
+        plant.step(np.array([[push + turn, push - turn]]), dt)
+        s = plant.core.states[0]
+        counts = np.floor(s[6:8] / (2 * math.pi) * ticks)
+        for odometry in (plain, creeping):
+            odometry.update(counts, float(s[5]), dt)
+    s, truth = plant.core.states[0], plant.core.poses[0]
+    expected = V3_CREEP_SPEED * s[3] * s[5] / (0.8 * 0.8 * 9.81)
+    assert s[4] == pytest.approx(-expected, rel=0.05)  # the plant's own sideways speed, outward
+    errors = [float(np.hypot(*(o.pose[:2] - truth[:2]))) for o in (plain, creeping)]
+    # 3 s of turning: the plain odometry is about 1 mm off, the creep's share of it (≈ 1 mm) taken out
+    assert errors[1] < 0.5 * errors[0], errors
+    with pytest.raises(ValueError, match="^creep_speed: "):
+        OdometryConfig(creep_speed=-1.0)
+
+
 def test_predict_pose_follows_the_unicycle_arc_of_point_c():
     offset, v, omega, dt = 0.05, 0.5, 1.0, 0.01
     start = np.array([1.0 + offset, 2.0, 0.0])  # C of a robot at (1, 2) facing +x

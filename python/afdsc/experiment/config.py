@@ -7,7 +7,7 @@ from typing import Optional, Tuple
 
 from afdsc.common import checks
 from afdsc.common.realtime import check_priority
-from afdsc.contract import CASE_MASS, ROOM_EXPERIMENT_CONTRACT, check_contract
+from afdsc.contract import CASE_MASS, ROOM_EXPERIMENT_CONTRACT, V3_CREEP_SPEED, check_contract
 from afdsc.nav.maps.costmap import InflationConfig
 from afdsc.nav.route import MotionLimits
 from afdsc.sim.lidar import LidarConfig
@@ -54,7 +54,12 @@ class MissionConfig:
     A1M8) or a mode's name ("Standard" is SCAN).
     ``contract``: the benchmark contract of the simulated robot and the emulator's plant (floor, tyre, drive,
     IMU; :data:`afdsc.contract.ROOM_EXPERIMENT_CONTRACT` by default). Under v3 the controller reads the IMU
-    where the robot reports one: the simulated robot's yaw rate and acceleration, a board's yaw rate."""
+    where the robot reports one: the simulated robot's yaw rate and acceleration, a board's yaw rate.
+
+    ``odometry_creep_speed`` (over the serial link): the tyre's creep band ε (m/s) that the dead reckoning
+    takes the axle's sideways creep in the turns from (:class:`afdsc.experiment.odometry.OdometryConfig`);
+    None: the emulated tyre's on an emulated board (contract v3's ε, none under v1 and v2), none on a real
+    board, whose tyre a user measures."""
 
     case: str = "A"
     seed: int = 0
@@ -84,9 +89,12 @@ class MissionConfig:
     gyro_calibration: float = 1.0
     lidar_mode: str = "best"
     contract: str = ROOM_EXPERIMENT_CONTRACT
+    odometry_creep_speed: Optional[float] = None
 
     def __post_init__(self) -> None:
         check_contract(self.contract)
+        if self.odometry_creep_speed is not None:
+            checks.check_non_negative("odometry_creep_speed", self.odometry_creep_speed)
         if self.case not in CASE_MASS:
             raise ValueError(f"case: expected one of {sorted(CASE_MASS)}, got {self.case!r}")
         checks.positive(
@@ -118,6 +126,14 @@ class MissionConfig:
         checks.check_int("log_every", self.log_every, 1)
         if not isinstance(self.lidar_mode, str) or not self.lidar_mode:
             raise ValueError(f"lidar_mode: expected 'best' or a scan mode's name, got {self.lidar_mode!r}")
+
+    def odometry_creep(self, emulator: object = None) -> float:
+        """The creep band the dead reckoning assumes over the serial link (``odometry_creep_speed``; unset, an
+        emulated board's (``emulator`` not None) tyre: contract v3's band, none under v1 and v2; a real board's:
+        none)."""
+        if self.odometry_creep_speed is not None:
+            return self.odometry_creep_speed
+        return V3_CREEP_SPEED if emulator is not None and self.contract == "v3" else 0.0
 
     @property
     def ts(self) -> float:

@@ -11,7 +11,12 @@ wheel encoders and the IMU when a source gives no external pose (the serial link
   constant ``bias_time_constant``; the heading is the integral of ω. b starts from the gyro's mean at rest when
   one is given (:meth:`Odometry.reset`): learnt on the move instead, the bias leaves a permanent heading offset
   of about g·b·τ (1.8 mrad for 1 mrad/s), which turns into millimetres of lateral error per metre driven;
-- position: the axle midpoint advances by v·Δt along the mid-period heading; C is ``offset`` ahead of it.
+- position: the axle midpoint advances by v·Δt along the mid-period heading; C is ``offset`` ahead of it;
+- sideways creep (``creep_speed`` ε > 0): a tyre carries a sideways force only by creeping sideways, and
+  the encoders never see it. The driven wheels, carrying ``load_fraction`` of the weight on a floor of grip μ,
+  hold the centripetal v ω with the axle creeping outward at ε v ω / (μ · load_fraction · g) (a regularised
+  Coulomb contact within its band; cornering stiffness μN/ε per wheel), which the midpoint takes in. In the
+  room's turns that is millimetres of lateral error that no encoder count shows.
 """
 
 from __future__ import annotations
@@ -38,10 +43,16 @@ class OdometryConfig:
     encoder_ticks: int = 12000
     gyro_weight: float = 0.9
     bias_time_constant: float = 2.0
+    #: The tyre's creep band ε, m/s (0: no sideways creep), and what sets the contact's force per unit
+    #: creep: the floor's grip μ, the driven wheels' share of the weight, g.
+    creep_speed: float = 0.0
+    grip: float = 0.8
+    load_fraction: float = 0.8
+    gravity: float = 9.81
 
     def __post_init__(self) -> None:
-        checks.positive(self, "wheel_radius", "half_track", "bias_time_constant")
-        checks.non_negative(self, "offset")
+        checks.positive(self, "wheel_radius", "half_track", "bias_time_constant", "grip", "load_fraction", "gravity")
+        checks.non_negative(self, "offset", "creep_speed")
         checks.check_int("encoder_ticks", self.encoder_ticks, 1)
         checks.in_range(self, "gyro_weight", 0.0, 1.0)
 
@@ -89,6 +100,13 @@ class Odometry:
             self.bias += min(1.0, dt / cfg.bias_time_constant) * ((yaw_rate - omega_enc) - self.bias)
             omega = cfg.gyro_weight * (yaw_rate - self.bias) + (1.0 - cfg.gyro_weight) * omega_enc
         mx, my, theta = _advance_midpoint(self.mid[0], self.mid[1], self.theta, v, omega, dt)
+        if cfg.creep_speed > 0.0:
+            # outward, within the creep band (past it the contact slides and the model no longer holds)
+            demand = v * omega / (cfg.grip * cfg.load_fraction * cfg.gravity)
+            sideways = -cfg.creep_speed * max(-1.0, min(1.0, demand)) * dt
+            heading_mid = self.theta + 0.5 * omega * dt
+            mx -= sideways * math.sin(heading_mid)
+            my += sideways * math.cos(heading_mid)
         self.mid = np.array([mx, my])
         self.theta = math.atan2(math.sin(theta), math.cos(theta))
         self.velocity = np.array([v, omega])

@@ -84,13 +84,15 @@ class SerialRobot:
     """The robot behind a :class:`afdsc.link.robot_io.RobotLink`: encoders and IMU in (no pose: the loop
     wraps this in :class:`afdsc.experiment.odometry.OdometrySource`), wheel torques out. ``truth(board_us)``, when
     given, returns the emulated plant's true pose of C when the board's clock read ``board_us`` (the telemetry's
-    stamp: metrics and collision checks, never control), else None."""
+    stamp: metrics and collision checks, never control), else None. ``creep_speed``: the tyre's creep band the
+    odometry takes the sideways creep in the turns in with (:class:`afdsc.experiment.odometry.OdometryConfig`)."""
 
-    def __init__(self, link, truth: Optional[Callable[[int], Optional[np.ndarray]]] = None):
+    def __init__(self, link, truth: Optional[Callable[[int], Optional[np.ndarray]]] = None, creep_speed: float = 0.0):
         from afdsc.link import protocol
 
         self.link = link
         self.truth = truth
+        self.creep_speed = creep_speed
         self._delta = protocol.encoder_delta
         self._counts = None
         self._raw = None
@@ -150,8 +152,9 @@ class SerialRobot:
         self, calibration: float, start: Sequence[float], offset: float, nominal_dt: float
     ) -> Tuple[OdometrySource, Optional[float]]:
         """The loop's state source: this robot through :class:`OdometrySource` from the map pose ``start`` of C,
-        the gyro's bias first measured at rest for ``calibration`` s (0: none, returned as None). A Ctrl-C
-        meanwhile latches the board's emergency stop, as the loop's would, and propagates."""
+        the gyro's bias first measured at rest for ``calibration`` s (0: none, returned as None), the tyre's
+        sideways creep taken in with the robot's ``creep_speed`` (m/s; 0: none). A Ctrl-C meanwhile latches the
+        board's emergency stop, as the loop's would, and propagates."""
         bias = None
         if calibration:
             try:
@@ -159,7 +162,7 @@ class SerialRobot:
             except KeyboardInterrupt:
                 self.link.emergency_stop()
                 raise
-        odometry = Odometry(OdometryConfig(offset=offset), start, bias or 0.0)
+        odometry = Odometry(OdometryConfig(offset=offset, creep_speed=self.creep_speed), start, bias or 0.0)
         return OdometrySource(self, odometry, nominal_dt), bias
 
     def link_counters(self) -> dict:

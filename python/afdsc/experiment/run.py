@@ -479,7 +479,7 @@ def run_serial(
         with RobotLink(url, LinkConfig(realtime_priority=config.realtime_priority)) as link:
             if not link.connected:
                 link.open()
-            robot = SerialRobot(link, None if emulator is None else emulator.true_pose)
+            robot = SerialRobot(link, None if emulator is None else emulator.true_pose, config.odometry_creep(emulator))
             robot.wait_for_telemetry(url)
             # the loop's thread records log calls; a thread of DeferredLog's encodes and writes them as the run goes
             deferred = None if log is None else DeferredLog(log)
