@@ -1,6 +1,6 @@
-"""Contract v2 evaluation helpers shared by the v2 study's scripts (pareto.py, fuzzy_worth.py, table_v2.py):
-run a gain set on the evaluation seeds through the campaign batch loop (the core's ClosedLoop under v2), take
-medians and the seed spread, and judge the medians against Table 2 under v2."""
+"""Evaluation helpers shared by the v2 and v3 studies' scripts (pareto.py, fuzzy_worth.py, table_v2.py): run a
+gain set on the evaluation seeds through the campaign batch loop (the core's ClosedLoop under the contract, v2
+unless told), take medians and the seed spread, and judge the medians against Table 2 under the contract."""
 
 from __future__ import annotations
 
@@ -10,9 +10,11 @@ from typing import Dict, List, Mapping, Optional, Sequence, Tuple
 
 import numpy as np
 
-from afdsc.contract import SCENARIO_CASE, table2_bounds
+from afdsc.contract import SCENARIO_CASE, meets_table2, table2_bounds
 from afdsc.sim.batch import METRIC_COLUMNS, RunBatch
 from afdsc.sim.batch_loop import run_batch
+from afdsc.sim.plant import for_contract, grip_torque_bound
+from afdsc.sim.scenarios import scenario as scenario_of
 
 #: The evaluation seeds of every published figure (tuning uses 100-102).
 EVAL_SEEDS = tuple(range(10))
@@ -27,10 +29,11 @@ def run(
     seeds: Sequence[int] = EVAL_SEEDS,
     duration: float = 20.0,
     points: Tuple = ((),),
+    contract: str = "v2",
 ) -> List[Dict[str, object]]:
-    """One row per (point, seed) of ``kind`` with ``gains`` on ``scenario`` under contract v2."""
+    """One row per (point, seed) of ``kind`` with ``gains`` on ``scenario`` under ``contract``."""
     batch = RunBatch(
-        scenario, kind, json.dumps(gains, sort_keys=True), points, tuple(seeds), float(duration), contract="v2"
+        scenario, kind, json.dumps(gains, sort_keys=True), points, tuple(seeds), float(duration), contract=contract
     )
     return run_batch(batch)
 
@@ -55,19 +58,27 @@ def quartiles(rows: Sequence[Mapping], key: str) -> Tuple[float, float]:
     return float(np.percentile(values, 25)), float(np.percentile(values, 75))
 
 
-def ratios(med: Mapping[str, Optional[float]], scenario: str, duration: float = 20.0) -> List[float]:
-    """Median max errors and settling over Table 2's figures under v2 (settling never: the run's end)."""
-    x, y, theta, settling = table2_bounds(SCENARIO_CASE[scenario], "v2")
+def ratios(
+    med: Mapping[str, Optional[float]], scenario: str, duration: float = 20.0, contract: str = "v2"
+) -> List[float]:
+    """Median max errors and settling over Table 2's figures under ``contract`` (settling never: the run's end)."""
+    x, y, theta, settling = table2_bounds(SCENARIO_CASE[scenario], contract)
     settle = duration if med["settling_time_s"] is None else med["settling_time_s"]
     return [med["max_error_x"] / x, med["max_error_y"] / y, med["max_error_theta"] / theta, settle / settling]
 
 
-def worst_ratio(med: Mapping[str, Optional[float]], scenario: str, duration: float = 20.0) -> float:
-    return max(ratios(med, scenario, duration))
+def worst_ratio(
+    med: Mapping[str, Optional[float]], scenario: str, duration: float = 20.0, contract: str = "v2"
+) -> float:
+    return max(ratios(med, scenario, duration, contract))
 
 
-def meets(med: Mapping[str, Optional[float]], scenario: str) -> bool:
-    """Table 2 under v2 (docs/spec.md, section 5) on these medians: every ratio ≤ 1, slip ≤ 1 %, chattering
-    ≤ 0.3 N·m per period."""
+def meets(med: Mapping[str, Optional[float]], scenario: str, contract: str = "v2") -> bool:
+    """Table 2 under the contract on these medians. v2 (docs/spec.md, section 5): every ratio ≤ 1, slip ≤ 1 %,
+    chattering ≤ 0.3 N·m per period; v3 (section 6) adds its chattering bound, the start's slip and the run's
+    peak command within the scenario's grip (:func:`afdsc.contract.meets_table2`)."""
+    if contract == "v3":
+        plant = for_contract(scenario_of(scenario).plant, "v3")
+        return bool(meets_table2(dict(med), SCENARIO_CASE[scenario], "v3", grip_torque_bound(plant)))
     slip = med["slip_fraction"]
     return worst_ratio(med, scenario) <= 1 and slip is not None and slip <= 0.01 and med["chattering"] <= 0.3
