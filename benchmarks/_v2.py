@@ -79,6 +79,7 @@ def meets(med: Mapping[str, Optional[float]], scenario: str, contract: str = "v2
     peak command within the scenario's grip (:func:`afdsc.contract.meets_table2`)."""
     if contract == "v3":
         plant = for_contract(scenario_of(scenario).plant, "v3")
-        return bool(meets_table2(dict(med), SCENARIO_CASE[scenario], "v3", grip_torque_bound(plant)))
+        medians = dict(med, max_error={axis: med[f"max_error_{axis}"] for axis in ("x", "y", "theta")})
+        return bool(meets_table2(medians, SCENARIO_CASE[scenario], "v3", grip_torque_bound(plant)))
     slip = med["slip_fraction"]
     return worst_ratio(med, scenario) <= 1 and slip is not None and slip <= 0.01 and med["chattering"] <= 0.3
