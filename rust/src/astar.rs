@@ -20,7 +20,9 @@
 //! heuristic pops f-costs in non-decreasing order); f-costs equal to ~10⁻¹² relative count as ties
 //! (see [`key`]). A* keeps 8 bytes per cell (g with the flags and
 //! the move that reached the cell in its lowest bits); on a 4-connected boolean grid, where g and f
-//! are integers and f takes two values at a time, 4 bytes per cell and a two-stack bucket queue.
+//! are integers and f takes two values at a time, 4 bytes per cell and a two-stack bucket queue. On
+//! an 8-connected boolean grid (canonical A*) 4 bytes per cell too, and a byte of each cell's free
+//! neighbours, both kept by the thread for its next search, which zeroes only what the last one wrote.
 //!
 //! ```
 //! use afdsc::astar::{plan, Grid, PlanOptions};

@@ -70,32 +70,58 @@ struct Padded {
 }
 
 impl Padded {
-    fn new<M: CellModel>(model: &M, rows: usize, cols: usize) -> Self {
+    /// The padded grid of `model`'s `rows × cols` cells, in `octets` (reused storage: every byte is written).
+    fn new<M: CellModel>(model: &M, rows: usize, cols: usize, mut octets: Vec<u8>) -> Self {
         let shift = padded_shift(cols);
-        let mut octets = vec![0u8; padded_len(rows, cols)];
-        // three rows of the grid's free cells (1 or 0), each with a blocked cell at either end: the one above
-        // the row being filled, the row, the one below
+        let width = 1 << shift;
+        // (the bytes already there are overwritten below, so only new ones are zeroed)
+        octets.truncate(padded_len(rows, cols));
+        octets.resize(padded_len(rows, cols), 0);
+        // Three rows of the grid's free cells as 0xff (free) or 0, with a blocked cell at either end: the row
+        // above the one being filled, the row, the one below. Per column, the octet bits its cells stand for
+        // (those of the row above, of the row, of the row below: `ABOVE`, `BESIDE`, `BELOW`); each cell's
+        // octet takes from the columns left of it, its own and right of it the bits of that side. Masks and
+        // ors only, two passes over a row instead of eight shifted reads of bytes (SSE2 has no byte shift).
+        const ABOVE: u8 = 0b0000_0111;
+        const BESIDE: u8 = 0b0001_1000;
+        const BELOW: u8 = 0b1110_0000;
+        const LEFT: u8 = 0b0010_1001;
+        const CENTRE: u8 = 0b0100_0010;
+        const RIGHT: u8 = 0b1001_0100;
         let mut lines = [vec![0u8; cols + 2], vec![0u8; cols + 2], vec![0u8; cols + 2]];
+        let mut columns = vec![0u8; cols + 2];
+        let fill = |line: &mut [u8], row: usize| {
+            model.passable_row(row * cols, &mut line[1..=cols]);
+            for cell in &mut line[1..=cols] {
+                *cell = cell.wrapping_neg();
+            }
+        };
         if rows > 0 {
-            model.passable_row(0, &mut lines[1][1..=cols]);
+            fill(&mut lines[1], 0);
         }
         for row in 0..rows {
             let below = &mut lines[(row + 2) % 3];
-            below.fill(0);
             if row + 1 < rows {
-                model.passable_row((row + 1) * cols, &mut below[1..=cols]);
+                fill(below, row + 1);
+            } else {
+                below.fill(0);
             }
             let [up, here, down] = [&lines[row % 3], &lines[(row + 1) % 3], &lines[(row + 2) % 3]];
-            let out = &mut octets[((row + 1) << shift) + 1..][..cols];
-            // slices of one length, so that the loop has no bounds checks and vectorises
-            let (ul, uc, ur) = (&up[..cols], &up[1..=cols], &up[2..cols + 2]);
-            let (hl, hr) = (&here[..cols], &here[2..cols + 2]);
-            let (dl, dc, dr) = (&down[..cols], &down[1..=cols], &down[2..cols + 2]);
-            for k in 0..cols {
-                out[k] =
-                    ul[k] | uc[k] << 1 | ur[k] << 2 | hl[k] << 3 | hr[k] << 4 | dl[k] << 5 | dc[k] << 6 | dr[k] << 7;
+            let (up, here, down) = (&up[..cols + 2], &here[..cols + 2], &down[..cols + 2]);
+            for (j, column) in columns.iter_mut().enumerate() {
+                *column = (up[j] & ABOVE) | (here[j] & BESIDE) | (down[j] & BELOW);
             }
+            let out = &mut octets[(row + 1) << shift..][..width];
+            // slices of one length, so that the loop has no bounds checks and vectorises
+            let (left, centre, right) = (&columns[..cols], &columns[1..=cols], &columns[2..cols + 2]);
+            for (k, cell) in out[1..=cols].iter_mut().enumerate() {
+                *cell = (left[k] & LEFT) | (centre[k] & CENTRE) | (right[k] & RIGHT);
+            }
+            out[0] = 0;
+            out[cols + 1..].fill(0);
         }
+        octets[..width].fill(0);
+        octets[(rows + 1) << shift..].fill(0);
         Self { octets, shift }
     }
 
@@ -269,7 +295,8 @@ impl<'a> State<'a> {
 }
 
 /// Canonical A* from `start` to `goal` (indices of the padded layout) over `grid`, its state in `slots`; at
-/// most `limit` expansions, counted in `expansions`. Out of line and apart from the `Search`, so that the
+/// most `limit` expansions, counted in `expansions`; `highest` is set to the highest key popped (the keys popped
+/// never decrease), which bounds where the search wrote (see [`clear`]). Out of line and apart from the `Search`, so that the
 /// loop's few live values (the node, its key, the one carried over, the queue) stay in registers.
 #[inline(never)]
 fn search_padded(
@@ -278,6 +305,7 @@ fn search_padded(
     (start, goal): (usize, usize),
     limit: usize,
     expansions: &mut usize,
+    highest: &mut u64,
 ) -> Outcome {
     let mut state = State::new(slots, grid, (start, goal));
     let shift = grid.shift;
@@ -287,6 +315,7 @@ fn search_padded(
     let stride = 1isize << shift;
     let delta: [isize; 8] = [-stride, -1, 1, stride, -stride - 1, -stride + 1, stride - 1, stride + 1];
     let mut open = StepQueue::new(ONE, DIAGONAL, h(start));
+    *highest = h(start);
     if limit == 0 {
         return Outcome::ExpansionLimit;
     }
@@ -320,14 +349,14 @@ fn search_padded(
     // expansions is that of the queue alone. (`NONE`: nothing carried.)
     const NONE: usize = usize::MAX;
     let (mut carried, mut carried_slot) = (NONE, 0u32);
-    let mut key = 0;
+    let mut key = h(start);
     let mut done = 1;
     loop {
         let (index, slot) = if carried != NONE {
             (std::mem::replace(&mut carried, NONE), carried_slot)
         } else {
             let Some((popped, index)) = open.pop() else {
-                *expansions = done;
+                (*expansions, *highest) = (done, key);
                 return Outcome::Exhausted;
             };
             let index = index as usize;
@@ -346,19 +375,19 @@ fn search_padded(
             (index, slot)
         };
         if done == limit {
-            *expansions = done;
+            (*expansions, *highest) = (done, key);
             return Outcome::ExpansionLimit;
         }
         state.set(index, slot | CLOSED8);
         if index == goal {
-            *expansions = done;
+            (*expansions, *highest) = (done, key);
             return Outcome::Found;
         }
         done += 1;
         // a successor's count would not fit its bits (checked once here rather than per move, and only where
         // the f-cost, which bounds g, allows it)
         if key > COUNTS_SAFE && (slot >> A_SHIFT == COUNT_MAX || (slot >> B_SHIFT) & COUNT_MAX == COUNT_MAX) {
-            *expansions = done;
+            (*expansions, *highest) = (done, key);
             return Outcome::Overflow;
         }
         // the successors' states, in the rows above and below, are asked for while the neighbourhood is read
@@ -410,60 +439,161 @@ enum Outcome {
     ExpansionLimit,
 }
 
+/// The storage of canonical A*, kept by each thread between searches: the padded grid's bytes (every one
+/// rewritten by the next search) and the state, all zero between searches, a search zeroing what it wrote
+/// (see [`clear`]). Allocated afresh for every search, the state was zeroed whole, 4 MB on a 1000 × 1000 grid
+/// (0.2–0.27 ms of a 9 ms search, bound by the memory's bandwidth), where a search from corner to corner of
+/// the random 1000 × 1000 benchmark grid writes half of it.
+#[derive(Default)]
+struct Scratch {
+    octets: Vec<u8>,
+    slots: Vec<u32>,
+}
+
+/// The most memory a thread keeps for the next search: a 2000 × 2000 grid's padded grid and state (20 MB) and
+/// less. Beyond that a thread would hold on to a large share of the memory for good after one plan on a big
+/// map (80 MB after a 4000 × 4000 one), and such a search takes long enough that its allocation is a small
+/// part of it.
+const SCRATCH_MAX_BYTES: usize = 32 << 20;
+
+thread_local! {
+    static SCRATCH: std::cell::Cell<Scratch> = const {
+        std::cell::Cell::new(Scratch { octets: Vec::new(), slots: Vec::new() })
+    };
+}
+
+/// Zeroes every slot that a search from `start` to `goal` (padded indices) whose keys popped stayed at or below
+/// `highest` can have written, and few others, in the layout of `grid` (of `rows × cols` cells).
+///
+/// A cell the search wrote is the start, a cell it expanded or a neighbour of one. An expanded cell x had
+/// f(x) = g(x) + h(x) ≤ `highest`, and g(x) ≥ d(start, x) for the octile distance d (in the fixed point of
+/// [`octile_fixed`], a metric), so F(x) = d(start, x) + d(x, goal) ≤ `highest`, and a neighbour y, a move
+/// away, has F(y) ≤ `highest` + 2 · DIAGONAL. Along a row F is convex and piecewise linear, with kinks where
+/// a column is that of the start or goal or as many columns from it as rows; where it is not at its minimum it
+/// changes by at least 2 − √2 per column (the least nonzero sum of two slopes ±1, ±(√2 − 1)). So the cells of a
+/// row with F ≤ bound are within (bound − min F) / (2 − √2) columns of the row's minimisers.
+fn clear(slots: &mut [u32], (grid, rows, cols): (&Padded, usize, usize), (start, goal): (usize, usize), highest: u64) {
+    let shift = grid.shift;
+    let mask = (1usize << shift) - 1;
+    let ((start_row, start_col), (goal_row, goal_col)) = ((start >> shift, start & mask), (goal >> shift, goal & mask));
+    let bound = highest.saturating_add(2 * DIAGONAL);
+    let slope = 2 * ONE - DIAGONAL;
+    for row in 1..=rows {
+        let (to_start, to_goal) = (row.abs_diff(start_row), row.abs_diff(goal_row));
+        let f = |col: usize| {
+            octile_fixed(to_start, col.abs_diff(start_col)) + octile_fixed(to_goal, col.abs_diff(goal_col))
+        };
+        if (to_start + to_goal) as u64 * ONE > bound {
+            continue; // (a quick test: d is at least the row distance)
+        }
+        // the kinks and the ends of the row (padded columns 1 ..= cols)
+        let kinks = [
+            start_col.saturating_sub(to_start),
+            start_col,
+            start_col + to_start,
+            goal_col.saturating_sub(to_goal),
+            goal_col,
+            goal_col + to_goal,
+        ];
+        let (mut least, mut first, mut last) = (u64::MAX, 0, 0);
+        for col in kinks.into_iter().map(|col| col.clamp(1, cols)).chain([1, cols]) {
+            let value = f(col);
+            if value < least {
+                (least, first, last) = (value, col, col);
+            } else if value == least {
+                (first, last) = (first.min(col), last.max(col));
+            }
+        }
+        if least > bound {
+            continue;
+        }
+        let reach = ((bound - least) / slope) as usize;
+        let (from, to) = (first.saturating_sub(reach).max(1), (last + reach).min(cols));
+        slots[row << shift | from..=row << shift | to].fill(0);
+    }
+    debug_assert!(
+        slots.iter().all(|&slot| slot == 0),
+        "a slot written outside the bound of `clear`"
+    );
+}
+
+/// What [`Search::astar_canonical`] found.
+pub(super) enum Canonical {
+    /// The cells from start to goal (indices of the grid) and the path's cost.
+    Path(Vec<usize>, f64),
+    NoPath,
+    /// A path needs more moves than the 4-byte state counts: the 8-byte A* has to search instead.
+    Overflow,
+}
+
 impl Search {
-    /// The search; `Ok(None)` when a path needs more moves than the 4-byte state holds. The state
-    /// (`self.slots8`) is kept in the padded grid's layout ([`Padded`]); [`Search::canonical_path`] reads it.
+    /// The search, and the path it found.
     pub(super) fn astar_canonical<M: CellModel>(
         &mut self,
         model: &M,
         start: usize,
         goal: usize,
         options: &PlanOptions,
-    ) -> Result<Option<bool>, PlanError> {
+    ) -> Result<Canonical, PlanError> {
         let (rows, cols) = (self.rows, self.cols);
-        let grid = Padded::new(model, rows, cols);
-        let (start, goal) = (
+        let Scratch { octets, mut slots } = SCRATCH.take();
+        let grid = Padded::new(model, rows, cols, octets);
+        if slots.len() < grid.octets.len() {
+            slots = vec![0; grid.octets.len()];
+        }
+        let padded = (
             grid.index(start / cols, start % cols),
             grid.index(goal / cols, goal % cols),
         );
         let limit = options.max_expansions.unwrap_or(usize::MAX);
-        let mut expansions = 0;
+        let (mut expansions, mut highest) = (0, 0);
         let outcome = search_padded(
             &grid,
-            &mut self.slots8,
-            (start, goal),
+            &mut slots,
+            padded,
             limit.saturating_sub(self.expansions),
             &mut expansions,
+            &mut highest,
         );
         self.expansions += expansions;
-        match outcome {
-            Outcome::Found => Ok(Some(true)),
-            Outcome::Exhausted => Ok(Some(false)),
-            Outcome::Overflow => Ok(None),
+        let found = match outcome {
+            Outcome::Found => {
+                let (cells, cost) = canonical_path(&slots, cols, start, goal);
+                Ok(Canonical::Path(cells, cost))
+            }
+            Outcome::Exhausted => Ok(Canonical::NoPath),
+            Outcome::Overflow => Ok(Canonical::Overflow),
             Outcome::ExpansionLimit => Err(PlanError::ExpansionLimit { limit }),
+        };
+        clear(&mut slots, (&grid, rows, cols), padded, highest);
+        if grid.octets.capacity() + 4 * slots.capacity() <= SCRATCH_MAX_BYTES {
+            SCRATCH.set(Scratch {
+                octets: grid.octets,
+                slots,
+            });
         }
+        found
     }
+}
 
-    /// The path canonical A* found from `start` to `goal` (indices of the grid, not the padded layout) by the
-    /// moves stored in `self.slots8`, and its cost summed from the start.
-    pub(super) fn canonical_path(&self, start: usize, goal: usize) -> (Vec<usize>, f64) {
-        let cols = self.cols;
-        let shift = padded_shift(cols);
-        let padded = |index: usize| (index / cols + 1) << shift | (index % cols + 1);
-        let unpadded = |index: usize| ((index >> shift) - 1) * cols + (index & ((1 << shift) - 1)) - 1;
-        let c = 1isize << shift;
-        let delta: [isize; 8] = [-c, -1, 1, c, -c - 1, -c + 1, c - 1, c + 1];
-        let (start, mut index) = (padded(start), padded(goal));
-        let mut cells = vec![unpadded(index)];
-        let mut steps = Vec::new();
-        while index != start {
-            let direction = (self.slots8[index] & 0b111) as usize;
-            steps.push(if direction >= 4 { SQRT_2 } else { 1.0 });
-            index = index.wrapping_add_signed(-delta[direction]);
-            cells.push(unpadded(index));
-        }
-        cells.reverse();
-        // the same additions, in the same order, as the g-costs of the other searches
-        (cells, steps.iter().rev().fold(0.0, |g, step| g + step))
+/// The path canonical A* found from `start` to `goal` (indices of the grid, not the padded layout) by the moves
+/// stored in `slots`, and its cost summed from the start.
+fn canonical_path(slots: &[u32], cols: usize, start: usize, goal: usize) -> (Vec<usize>, f64) {
+    let shift = padded_shift(cols);
+    let padded = |index: usize| (index / cols + 1) << shift | (index % cols + 1);
+    let unpadded = |index: usize| ((index >> shift) - 1) * cols + (index & ((1 << shift) - 1)) - 1;
+    let c = 1isize << shift;
+    let delta: [isize; 8] = [-c, -1, 1, c, -c - 1, -c + 1, c - 1, c + 1];
+    let (start, mut index) = (padded(start), padded(goal));
+    let mut cells = vec![unpadded(index)];
+    let mut steps = Vec::new();
+    while index != start {
+        let direction = (slots[index] & 0b111) as usize;
+        steps.push(if direction >= 4 { SQRT_2 } else { 1.0 });
+        index = index.wrapping_add_signed(-delta[direction]);
+        cells.push(unpadded(index));
     }
+    cells.reverse();
+    // the same additions, in the same order, as the g-costs of the other searches
+    (cells, steps.iter().rev().fold(0.0, |g, step| g + step))
 }

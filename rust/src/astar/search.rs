@@ -1,6 +1,7 @@
 //! A*: the search state in flat per-cell arrays, the open list, relaxation and path reconstruction; the
 //! 4-connected uniform-grid variant with integer costs and a bucket queue.
 
+use super::canonical::Canonical;
 use super::cells::{direction_delta, for_each_neighbour, Cell, CellModel};
 use super::queues::{key, PagedSlots, RadixHeap};
 use super::{octile, Algorithm, Path, PlanError, PlanOptions};
@@ -34,8 +35,8 @@ pub(super) struct Search {
     pub(super) slots: Vec<u64>,
     /// A* on a 4-connected uniform grid instead: see [`REACHED4`].
     pub(super) slots4: Vec<u8>,
-    /// Canonical A* on an 8-connected uniform grid instead: see `canonical::A_SHIFT`.
-    pub(super) slots8: Vec<u32>,
+    /// Canonical A* on an 8-connected uniform grid instead, its state kept apart: see `canonical::A_SHIFT`.
+    pub(super) canonical: bool,
     pub(super) open: RadixHeap,
     pub(super) expansions: usize,
     pub(super) goal: (usize, f64),
@@ -64,11 +65,7 @@ impl Search {
                 Vec::new()
             },
             slots4: if grid4 { vec![0; len] } else { Vec::new() },
-            slots8: if canonical {
-                vec![0; super::canonical::padded_len(rows, cols)]
-            } else {
-                Vec::new()
-            },
+            canonical,
             open: RadixHeap::new(),
             expansions: 0,
             goal: (0, 0.0),
@@ -89,36 +86,31 @@ impl Search {
         goal: usize,
         options: &PlanOptions,
     ) -> Result<Vec<usize>, PlanError> {
-        let found = match options.algorithm {
-            Algorithm::AStar if !self.slots4.is_empty() => self.astar_grid4(model, start, goal, options),
-            Algorithm::AStar if !self.slots8.is_empty() => match self.astar_canonical(model, start, goal, options)? {
-                Some(found) => Ok(found),
-                None => {
+        if self.canonical {
+            match self.astar_canonical(model, start, goal, options)? {
+                Canonical::Path(cells, cost) => {
+                    self.goal = (goal, cost);
+                    return Ok(cells);
+                }
+                Canonical::NoPath => return Err(self.no_path(start, goal)),
+                Canonical::Overflow => {
                     // a path longer than the 4-byte state holds: the 8-byte A* from scratch
-                    self.slots8 = Vec::new();
+                    self.canonical = false;
                     self.slots = vec![0; self.rows * self.cols];
                     self.open = RadixHeap::new();
-                    self.astar(model, start, goal, options)
                 }
-            },
+            }
+        }
+        let found = match options.algorithm {
+            Algorithm::AStar if !self.slots4.is_empty() => self.astar_grid4(model, start, goal, options),
             Algorithm::AStar => self.astar(model, start, goal, options),
             Algorithm::Jps => self.jps(model, start, goal, options),
         }?;
         if !found {
-            let cols = self.cols;
-            return Err(PlanError::NoPath {
-                start: (start / cols, start % cols),
-                goal: (goal / cols, goal % cols),
-                expansions: self.expansions,
-            });
+            return Err(self.no_path(start, goal));
         }
         if !self.slots4.is_empty() {
             let (cells, cost) = self.astar_path(model, start, goal, |index| self.slots4[index] as u64 & 0b11);
-            self.goal = (goal, cost);
-            return Ok(cells);
-        }
-        if !self.slots8.is_empty() {
-            let (cells, cost) = self.canonical_path(start, goal);
             self.goal = (goal, cost);
             return Ok(cells);
         }
@@ -136,6 +128,15 @@ impl Search {
         }
         corners.reverse();
         Ok(self.fill_segments(&corners))
+    }
+
+    fn no_path(&self, start: usize, goal: usize) -> PlanError {
+        let cols = self.cols;
+        PlanError::NoPath {
+            start: (start / cols, start % cols),
+            goal: (goal / cols, goal % cols),
+            expansions: self.expansions,
+        }
     }
 
     pub(super) fn finish(&self, indices: Vec<usize>, earlier_expansions: usize) -> Path {

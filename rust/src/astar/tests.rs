@@ -370,6 +370,43 @@ fn canonical_pruning_keeps_every_cost_optimal_against_dijkstra_on_dense_grids() 
 }
 
 #[test]
+fn searches_one_after_another_on_a_thread_find_what_each_finds_alone() {
+    // canonical A* keeps its storage on the thread between searches and zeroes only what a search wrote:
+    // searches of every outcome on grids of different sizes, in a row, against each one on a fresh thread
+    // (a debug build also checks after every search that the whole state is zero again)
+    let mut big = random_grid(120, 90, 0.25, 5);
+    big[0] = false;
+    big[120 * 90 - 1] = false;
+    big[60 * 90 + 45] = false;
+    let walled: Vec<bool> = (0..30 * 40).map(|i| i % 40 == 20).collect();
+    let small = vec![false; 7 * 5];
+    let limited = PlanOptions {
+        max_expansions: Some(50),
+        ..PlanOptions::default()
+    };
+    let default = PlanOptions::default();
+    let cases = [
+        (&big, (120, 90), (0, 0), (119, 89), &default),
+        (&small, (7, 5), (6, 0), (0, 4), &default),
+        (&big, (120, 90), (0, 0), (119, 89), &limited),
+        (&walled, (30, 40), (3, 3), (20, 30), &default),
+        (&big, (120, 90), (60, 45), (0, 0), &default),
+        (&big, (120, 90), (0, 0), (119, 89), &default),
+    ];
+    let run = |&(cells, (rows, cols), start, goal, options): &(&Vec<bool>, _, _, _, &PlanOptions)| {
+        let grid = Grid::occupancy(cells, rows, cols).unwrap();
+        format!("{:?}", plan(&grid, start, goal, options))
+    };
+    let alone: Vec<String> = cases
+        .iter()
+        .map(|case| std::thread::scope(|scope| scope.spawn(|| run(case)).join().unwrap()))
+        .collect();
+    let in_a_row: Vec<String> = cases.iter().map(run).collect();
+    assert_eq!(alone, in_a_row);
+    assert!(alone[0].starts_with("Ok") && alone[2].contains("ExpansionLimit") && alone[3].contains("NoPath"));
+}
+
+#[test]
 fn radix_heap_pops_like_a_binary_heap_on_monotone_keys() {
     // random interleavings of pushes (keys ≥ the last popped, some equal to it, some far above)
     // and pops, against std's BinaryHeap: the same keys come out in the same order
