@@ -74,9 +74,15 @@ impl Padded {
     fn new<M: CellModel>(model: &M, rows: usize, cols: usize, mut octets: Vec<u8>) -> Self {
         let shift = padded_shift(cols);
         let width = 1 << shift;
-        // (the bytes already there are overwritten below, so only new ones are zeroed)
-        octets.truncate(padded_len(rows, cols));
-        octets.resize(padded_len(rows, cols), 0);
+        // (the bytes already there are overwritten below, so only new ones are zeroed, and fresh storage comes
+        // zeroed from the allocator: for a large grid, pages the system maps zeroed rather than a memset)
+        let len = padded_len(rows, cols);
+        if octets.capacity() < len {
+            octets = vec![0; len];
+        } else {
+            octets.truncate(len);
+            octets.resize(len, 0);
+        }
         // Three rows of the grid's free cells as 0xff (free) or 0, with a blocked cell at either end: the row
         // above the one being filled, the row, the one below. Per column, the octet bits its cells stand for
         // (those of the row above, of the row, of the row below: `ABOVE`, `BESIDE`, `BELOW`); each cell's
@@ -562,8 +568,9 @@ impl Search {
             Outcome::Overflow => Ok(Canonical::Overflow),
             Outcome::ExpansionLimit => Err(PlanError::ExpansionLimit { limit }),
         };
-        clear(&mut slots, (&grid, rows, cols), padded, highest);
+        // (storage too large to keep is dropped without clearing it)
         if grid.octets.capacity() + 4 * slots.capacity() <= SCRATCH_MAX_BYTES {
+            clear(&mut slots, (&grid, rows, cols), padded, highest);
             SCRATCH.set(Scratch {
                 octets: grid.octets,
                 slots,
