@@ -11,15 +11,16 @@ from typing import Dict, List, Mapping, Optional, Sequence, Tuple
 import numpy as np
 
 from afdsc.contract import SCENARIO_CASE, meets_table2, table2_bounds
-from afdsc.sim.batch import METRIC_COLUMNS, RunBatch
+from afdsc.sim.batch import RunBatch, metric_columns
 from afdsc.sim.batch_loop import run_batch
 from afdsc.sim.plant import for_contract, grip_torque_bound
 from afdsc.sim.scenarios import scenario as scenario_of
 
 #: The evaluation seeds of every published figure (tuning uses 100-102).
 EVAL_SEEDS = tuple(range(10))
-#: The metrics the scripts take medians of: every metric column of a campaign row but the divergence flag.
-METRICS = tuple(name for name in METRIC_COLUMNS if name != "diverged")
+#: The metrics the scripts take medians of: every metric column of a campaign row but the divergence flag (v3's
+#: start slip and run's peak where the rows have them).
+METRICS = tuple(name for name in metric_columns("v3") if name != "diverged")
 
 
 def run(
@@ -45,7 +46,7 @@ def column(rows: Sequence[Mapping], key: str) -> np.ndarray:
 
 def medians(rows: Sequence[Mapping]) -> Dict[str, Optional[float]]:
     out: Dict[str, Optional[float]] = {}
-    for key in METRICS:
+    for key in (k for k in METRICS if k in rows[0]):
         m = float(np.median(column(rows, key)))
         out[key] = None if math.isinf(m) else m
     out["diverged"] = int(sum(bool(r["diverged"]) for r in rows))
