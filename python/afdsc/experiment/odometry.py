@@ -28,6 +28,7 @@ from typing import Optional, Sequence, Tuple
 import numpy as np
 
 from afdsc.common import checks
+from afdsc.contract import V2_DRIVE_LOAD_FRACTION, V2_FLOOR_MU
 from afdsc.experiment.loop import RobotState, StateSource
 
 
@@ -46,8 +47,8 @@ class OdometryConfig:
     #: The tyre's creep band ε, m/s (0: no sideways creep), and what sets the contact's force per unit
     #: creep: the floor's grip μ, the driven wheels' share of the weight, g.
     creep_speed: float = 0.0
-    grip: float = 0.8
-    load_fraction: float = 0.8
+    grip: float = V2_FLOOR_MU
+    load_fraction: float = V2_DRIVE_LOAD_FRACTION
     gravity: float = 9.81
 
     def __post_init__(self) -> None:
@@ -99,14 +100,12 @@ class Odometry:
         else:
             self.bias += min(1.0, dt / cfg.bias_time_constant) * ((yaw_rate - omega_enc) - self.bias)
             omega = cfg.gyro_weight * (yaw_rate - self.bias) + (1.0 - cfg.gyro_weight) * omega_enc
-        mx, my, theta = _advance_midpoint(self.mid[0], self.mid[1], self.theta, v, omega, dt)
+        sideways = 0.0
         if cfg.creep_speed > 0.0:
             # outward, within the creep band (past it the contact slides and the model no longer holds)
             demand = v * omega / (cfg.grip * cfg.load_fraction * cfg.gravity)
-            sideways = -cfg.creep_speed * max(-1.0, min(1.0, demand)) * dt
-            heading_mid = self.theta + 0.5 * omega * dt
-            mx -= sideways * math.sin(heading_mid)
-            my += sideways * math.cos(heading_mid)
+            sideways = -cfg.creep_speed * max(-1.0, min(1.0, demand))
+        mx, my, theta = _advance_midpoint(self.mid[0], self.mid[1], self.theta, v, omega, dt, sideways)
         self.mid = np.array([mx, my])
         self.theta = math.atan2(math.sin(theta), math.cos(theta))
         self.velocity = np.array([v, omega])
@@ -114,12 +113,14 @@ class Odometry:
 
 
 def _advance_midpoint(
-    mx: float, my: float, theta: float, v: float, omega: float, dt: float
+    mx: float, my: float, theta: float, v: float, omega: float, dt: float, sideways: float = 0.0
 ) -> Tuple[float, float, float]:
-    """The unicycle over ``dt`` at constant v and ω: the axle midpoint along the mid-period heading (scalars:
-    the prediction runs every tick of a serial run); the heading is not wrapped."""
+    """The unicycle over ``dt`` at constant v and ω, the axle midpoint along the mid-period heading and
+    ``sideways`` (m/s, to its left) across it (scalars: the prediction runs every tick of a serial run); the
+    heading is not wrapped."""
     heading_mid = theta + 0.5 * omega * dt
-    return mx + v * dt * math.cos(heading_mid), my + v * dt * math.sin(heading_mid), theta + omega * dt
+    sin, cos = math.sin(heading_mid), math.cos(heading_mid)
+    return mx + v * dt * cos - sideways * dt * sin, my + v * dt * sin + sideways * dt * cos, theta + omega * dt
 
 
 def predict_pose(pose_c: Sequence[float], velocity: Sequence[float], dt: float, offset: float) -> np.ndarray:
