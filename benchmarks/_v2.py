@@ -75,12 +75,10 @@ def worst_ratio(
 
 
 def meets(med: Mapping[str, Optional[float]], scenario: str, contract: str = "v2") -> bool:
-    """Table 2 under the contract on these medians. v2 (docs/spec.md, section 5): every ratio ≤ 1, slip ≤ 1 %,
-    chattering ≤ 0.3 N·m per period; v3 (section 6) adds its chattering bound, the start's slip and the run's
-    peak command within the scenario's grip (:func:`afdsc.contract.meets_table2`)."""
-    if contract == "v3":
-        plant = for_contract(scenario_of(scenario).plant, "v3")
-        medians = dict(med, max_error={axis: med[f"max_error_{axis}"] for axis in ("x", "y", "theta")})
-        return bool(meets_table2(medians, SCENARIO_CASE[scenario], "v3", grip_torque_bound(plant)))
-    slip = med["slip_fraction"]
-    return worst_ratio(med, scenario) <= 1 and slip is not None and slip <= 0.01 and med["chattering"] <= 0.3
+    """Table 2 under the contract on these medians (:func:`afdsc.contract.meets_table2`). v2 (docs/spec.md,
+    section 5): the max errors and settling within the case's bounds, slip ≤ 1 %, chattering ≤ 0.3 N·m per
+    period; v3 (section 6) its chattering bound, the start's slip and the run's peak command within the
+    scenario's grip besides."""
+    bound = grip_torque_bound(for_contract(scenario_of(scenario).plant, "v3")) if contract == "v3" else None
+    medians = dict(med, max_error={axis: med[f"max_error_{axis}"] for axis in ("x", "y", "theta")})
+    return bool(meets_table2(medians, SCENARIO_CASE[scenario], contract, bound))
