@@ -38,7 +38,7 @@ from _common import ROOT, provenance, replace_marked
 
 from afdsc.campaigns.cluster import ClusterOptions, close_client, dask_client
 from afdsc.campaigns.tuning import TuneConfig, tune, write_result
-from afdsc.contract import V2_MAX_CHATTERING, V3_MAX_CHATTERING
+from afdsc.contract import max_chattering
 from afdsc.control.presets import TUNED_GAINS_V2_PATH, TUNED_GAINS_V3_PATH, gains_for
 
 KINDS = ("afdsc", "dsc", "smc", "kanayama")
@@ -52,40 +52,43 @@ class Study:
 
     contract: str
     bounds: tuple
-    bound: float  # the contract's own: its run is the stored tuned set
-    stored_path: str
+    stored_path: str  # where the run at the contract's own bound is stored as its tuned set
     out: Path
-    figures: Path
     doc: Path
     baseline: str  # the shipped set the figure marks
     baseline_label: str
     meets_text: str
 
+    @property
+    def bound(self) -> float:
+        """The contract's own chattering bound: its run is the stored tuned set."""
+        return max_chattering(self.contract)
+
+    @property
+    def figures(self) -> Path:
+        return ROOT / "docs" / "figures" / f"contract-{self.contract}"
+
 
 STUDIES = {
     "v2": Study(
-        "v2",
-        (0.05, 0.1, 0.2, 0.3, 0.5, 1.0, 2.0),
-        V2_MAX_CHATTERING,
-        TUNED_GAINS_V2_PATH,
-        ROOT / "benchmarks" / "results" / "pareto",
-        ROOT / "docs" / "figures" / "contract-v2",
-        ROOT / "docs" / "contract-v2.md",
-        "default",
-        "afdsc.Controller()",
-        "ratios, slip ≤ 1 %, chattering ≤ 0.3",
+        contract="v2",
+        bounds=(0.05, 0.1, 0.2, 0.3, 0.5, 1.0, 2.0),
+        stored_path=TUNED_GAINS_V2_PATH,
+        out=ROOT / "benchmarks" / "results" / "pareto",
+        doc=ROOT / "docs" / "contract-v2.md",
+        baseline="default",
+        baseline_label="afdsc.Controller()",
+        meets_text="ratios, slip ≤ 1 %, chattering ≤ 0.3",
     ),
     "v3": Study(
-        "v3",
-        (0.05, 0.1, 0.2, 0.3),
-        V3_MAX_CHATTERING,
-        TUNED_GAINS_V3_PATH,
-        ROOT / "benchmarks" / "results" / "pareto-v3",
-        ROOT / "docs" / "figures" / "contract-v3",
-        ROOT / "docs" / "controller-v3.md",
-        "v3",
-        "preset v3",
-        "ratios, slip ≤ 1 %, start slip ≤ 5 %, chattering ≤ 0.1, peak command within the grip",
+        contract="v3",
+        bounds=(0.05, 0.1, 0.2, 0.3),
+        stored_path=TUNED_GAINS_V3_PATH,
+        out=ROOT / "benchmarks" / "results" / "pareto-v3",
+        doc=ROOT / "docs" / "controller-v3.md",
+        baseline="v3",
+        baseline_label="preset v3",
+        meets_text="ratios, slip ≤ 1 %, start slip ≤ 5 %, chattering ≤ 0.1, peak command within the grip",
     ),
 }
 BEGIN, END = "<!-- pareto-table: written by benchmarks/pareto.py -->", "<!-- /pareto-table -->"
